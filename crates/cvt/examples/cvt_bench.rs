@@ -64,35 +64,6 @@ fn main() -> Result<(), Box<dyn Error>> {
             r.energy,
         );
     }
-    tessera_cvt::prof::dump(&[
-        "cells",
-        "restarts",
-        "pushed",
-        "sorts",
-        "ready",
-        "clips",
-        "clipped",
-        "tested",
-        "voxels",
-        "survox",
-        "voxpass",
-        "trirefs",
-        "cands",
-        "bboxpass",
-        "classify",
-        "classplanes",
-        "survivors",
-        "nearplanes",
-        "dead",
-        "restrict",
-        "boundary",
-        "inside_tris",
-        "hull_in",
-        "hull_merged",
-        "hulls",
-        "hull_tris",
-        "hull_alltris",
-    ]);
     walls.sort_by(f64::total_cmp);
     cpus.sort_by(f64::total_cmp);
     println!(

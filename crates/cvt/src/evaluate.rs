@@ -296,7 +296,6 @@ pub(crate) fn compute_cell(
     want_areas: bool,
 ) -> CellOut {
     let x = ctx.sites[i];
-    crate::prof::add(0, 1);
     let mut l = ctx.hints[i].min(ctx.l_max);
     let mut out = CellOut::default();
     loop {
@@ -316,7 +315,6 @@ pub(crate) fn compute_cell(
             return out;
         }
         out.restarts += 1;
-        crate::prof::add(1, 1);
         l = (2.0 * l).max(1.1 * r.radius2.sqrt()).min(ctx.l_max);
     }
 }
@@ -412,8 +410,6 @@ fn clip_cell(
         });
         let all = grid.ball_covers_all(x, r);
         s.ready.sort_unstable();
-        crate::prof::add(3, 1);
-        crate::prof::add(4, s.ready.len() as u64);
         for &key in &s.ready {
             // The key's distance is a lower bound of the exact one and keys are sorted, so
             // every candidate from here on is at least this far.
@@ -432,13 +428,10 @@ fn clip_cell(
                 continue;
             }
             let d = 0.5 * d2;
-            crate::prof::add(7, 1);
             if !cell.may_cut(q, d) {
                 continue;
             }
             let (res, nudged) = cell.clip_robust(q, d, j);
-            crate::prof::add(5, 1);
-            crate::prof::add(6, (res == Clip::Clipped) as u64);
             if nudged {
                 dclips = dclips.saturating_add(1);
             }

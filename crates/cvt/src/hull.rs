@@ -217,9 +217,6 @@ fn build(s: &mut Scratch, points: &[DVec3], tags: &[[u8; 3]], rel_tol: f64) -> O
         }
     }
     let n = s.pts.len();
-    crate::prof::add(22, points.len() as u64);
-    crate::prof::add(23, n as u64);
-    crate::prof::add(24, 1);
     if n < 4 {
         return None;
     }
@@ -474,8 +471,6 @@ fn faces_of(s: &mut Scratch, pts: &[DVec3], eps: f64) -> Option<Hull> {
     s.alive_ids.clear();
     s.alive_ids.extend((0..s.tris.len() as u32).filter(|&f| s.tris[f as usize].alive));
     let nt = s.alive_ids.len();
-    crate::prof::add(25, nt as u64);
-    crate::prof::add(26, s.tris.len() as u64);
     if nt < 4 {
         return None;
     }

@@ -68,22 +68,3 @@ pub use shape::{Shape, ShapeReport, ShapeSettings};
 pub use tessellate::{
     CvtResult, CvtSettings, OutputStats, clipped_voronoi, random_sites, tessellate, tessellate_with,
 };
-
-#[doc(hidden)]
-#[allow(missing_docs)]
-pub mod prof {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    pub static C: [AtomicU64; 32] = [const { AtomicU64::new(0) }; 32];
-    pub const ON: bool = false;
-    #[inline(always)]
-    pub fn add(k: usize, v: u64) {
-        if ON {
-            C[k].fetch_add(v, Ordering::Relaxed);
-        }
-    }
-    pub fn dump(names: &[&str]) {
-        for (k, n) in names.iter().enumerate() {
-            eprintln!("{n:>16}: {}", C[k].load(Ordering::Relaxed));
-        }
-    }
-}

@@ -347,11 +347,9 @@ pub(crate) fn restrict(
     let scale = cell.radius2.sqrt();
     let mut planes = scratch.planes.take().unwrap_or_else(|| Box::new(ActivePlanes::new()));
     planes.load(cell, 1e-13 * scale, 0.5 * g.size * (1.0 + 1e-9));
-    crate::prof::add(19, 1);
     gather_candidates(site, shape, &planes, vlo, vhi, scratch);
     let surface = clip_surface(cell, site, shape, &planes, scratch, want_areas);
     scratch.planes = Some(planes);
-    crate::prof::add(20, surface.is_some() as u64);
     let Some(mut out) = surface else {
         // No surface in the cell: all inside or all outside, like the site.
         return if site_inside {
@@ -408,7 +406,6 @@ fn gather_candidates(
             let mut row_ready = false;
             for x in vlo[0]..=vhi[0] {
                 let v = row + x;
-                crate::prof::add(8, 1);
                 if g.label[v] != SURFACE {
                     continue;
                 }
@@ -422,13 +419,10 @@ fn gather_candidates(
                 // Skip voxels that lie beyond one of the cell's faces.
                 let cx = g.origin.x + (x as f64 + 0.5) * g.size - site.x;
                 let beyond = (0..nk).any(|k| planes.nx[k] * cx + row_off[k] > 0.0);
-                crate::prof::add(9, 1);
                 if beyond {
                     continue;
                 }
-                crate::prof::add(10, 1);
                 for &t in g.triangles(v) {
-                    crate::prof::add(11, 1);
                     let s = &mut scratch.tri_stamp[t as usize];
                     if *s != stamp {
                         *s = stamp;
@@ -479,11 +473,9 @@ fn clip_surface(
         let p = [tri[0] - site, tri[1] - site, tri[2] - site];
         let tlo = p[0].min(p[1]).min(p[2]);
         let thi = p[0].max(p[1]).max(p[2]);
-        crate::prof::add(12, 1);
         if tlo.cmpgt(chi).any() || thi.cmplt(clo).any() {
             continue;
         }
-        crate::prof::add(13, 1);
         // Each mesh vertex near the cell is classified once against every face.
         let mut out_all = u128::MAX;
         let mut near_any = 0u128;
@@ -494,8 +486,6 @@ fn clip_surface(
             } else {
                 scratch.vert_stamp[vi] = stamp;
                 let on = planes.classify(p[corner]);
-                crate::prof::add(14, 1);
-                crate::prof::add(15, planes.count as u64);
                 scratch.vert_slot[vi] = scratch.local.len() as u32;
                 scratch.local.push(on);
                 on
@@ -507,9 +497,6 @@ fn clip_surface(
             continue; // all three corners beyond one face
         }
         scratch.survivors.push(p);
-        crate::prof::add(16, 1);
-        crate::prof::add(17, near_any.count_ones() as u64);
-        crate::prof::add(21, (near_any == 0) as u64);
         if near_any == 0 {
             // Inside every face and clear of them all: the whole triangle, untagged.
             out.boundary = true;
@@ -542,7 +529,6 @@ fn clip_surface(
             }
         }
         if dead {
-            crate::prof::add(18, 1);
             continue;
         }
         out.boundary = true;
