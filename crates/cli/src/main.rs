@@ -10,6 +10,12 @@ use clap::{Parser, Subcommand};
 mod commands;
 mod progress;
 
+/// mimalloc instead of the system allocator: rapier allocates per contact pair and step, and
+/// with glibc's allocator the simulation's threads spent a fifth of a piling step waiting on
+/// its locks (ARCHITECTURE.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Volumetric cell animation from performance captures, mixed with physics.
 #[derive(Debug, Parser)]
 #[command(name = "tessera", version, about, long_about = None)]

@@ -8,6 +8,10 @@
 
 use tessera_effects::bench::{self, BenchSettings};
 
+/// The allocator of the `tessera` binary (see its main.rs), so the figures match it.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`
 /// (fields 14 and 15, in clock ticks of 1/100 s); 0 where there is no such file.
 fn process_cpu_seconds() -> f64 {

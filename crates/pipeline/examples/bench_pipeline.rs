@@ -8,6 +8,10 @@
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 
+/// The allocator of the `tessera` binary (see its main.rs), so the figures match it.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let frames = args.first().cloned().unwrap_or_else(|| "1-126".into());

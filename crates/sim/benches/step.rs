@@ -6,6 +6,10 @@
 //! once, to check that the benchmark still works (CI).
 
 use tessera_sim::bench::{self, BenchSettings};
+
+/// The allocator of the `tessera` binary (see its main.rs), so the figures match it.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use tessera_sim::synthetic::{self, RunnerSettings};
 
 /// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`

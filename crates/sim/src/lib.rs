@@ -68,6 +68,11 @@
 //! same recording bit for bit with 1, 2 or 3 threads (`tests/determinism.rs`, a busy scene with
 //! props, releases and a pile).
 //!
+//! Allocation: rapier allocates small vectors per contact pair and step from both threads,
+//! which with glibc's allocator cost a 5000-cell pile a fifth of its step in lock waits. The
+//! `tessera` binary and the benchmarks use mimalloc; an embedder's binary simulating piles
+//! should choose a thread-caching allocator too (this library does not choose one).
+//!
 //! rapier works in `f32`: far from the origin (beyond about 100 m) the resolution of
 //! positions limits how closely a soft spring follows (about 0.5 mm at 130 m and 0.5 Hz).
 //!
