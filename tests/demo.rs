@@ -9,14 +9,16 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use exr::prelude::traits::*;
-use tessera_core::glam::{Quat, Vec3};
 use tessera_core::{CellState, SimRecording};
 use tessera_pipeline::cache::{Cache, Lookup};
 use tessera_pipeline::scene::{EffectSection, ErosionSection, RuptureSection};
 use tessera_pipeline::{
     PipelineError, Progress, RunOptions, RunReport, Scene, Stage, StageStatus, run_scene,
 };
+
+#[path = "../crates/pipeline/tests/common/vat_decode.rs"]
+mod vat_decode;
+use vat_decode::Vat;
 
 /// The reduced demo: small and quick, the same stages and outputs as `tessera demo`.
 fn small_scene(out: &Path) -> Scene {
@@ -110,111 +112,28 @@ fn check_usd(path: &Path, prims: usize, samples: usize) -> serde_json::Value {
     report
 }
 
-struct Texture {
-    width: usize,
-    height: usize,
-    texels: Vec<[f32; 4]>,
-}
-
-fn read_exr(path: &Path) -> Texture {
-    let image = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .rgba_channels(
-            |size, _| (size.width(), vec![[0f32; 4]; size.width() * size.height()]),
-            |px: &mut (usize, Vec<[f32; 4]>), pos, (r, g, b, a): (f32, f32, f32, f32)| {
-                px.1[pos.y() * px.0 + pos.x()] = [r, g, b, a];
-            },
-        )
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .unwrap();
-    let size = image.layer_data.size;
-    Texture {
-        width: size.width(),
-        height: size.height(),
-        texels: image.layer_data.channel_data.pixels.1,
-    }
-}
-
-/// The Labs decode of a rotation texel: three stored components, the left-out one rebuilt.
-fn decode_quat(i: u32, s: [f32; 3]) -> Quat {
-    let w = (1.0 - s[0] * s[0] - s[1] * s[1] - s[2] * s[2]).max(0.0).sqrt();
-    match i {
-        0 => Quat::from_xyzw(s[0], s[1], s[2], w),
-        1 => Quat::from_xyzw(w, s[1], s[2], s[0]),
-        2 => Quat::from_xyzw(s[0], w, s[2], s[1]),
-        _ => Quat::from_xyzw(s[0], s[1], w, s[2]),
-    }
-}
-
 /// Decodes every rest-mesh vertex at every frame as the Labs rigid shader does and returns
 /// the largest distance to the recorded pose, over the diagonal of the bounds.
 fn vat_worst_error(dir: &Path, name: &str, rec: &SimRecording) -> f32 {
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join(format!("{name}_data.json"))).unwrap())
-            .unwrap();
-    let labs = &json[0];
-    let t = &json[1]["tessera"];
-    assert_eq!(labs["Frame Count"], rec.frame_count());
-    let f = |k: &str| labs[k].as_f64().unwrap() as f32;
-    let bmin = Vec3::new(f("Bound Min X"), f("Bound Min Y"), f("Bound Min Z"));
-    let bmax = Vec3::new(f("Bound Max X"), f("Bound Max Y"), f("Bound Max Z"));
-    let real = |k: &str| {
-        Vec3::from_slice(
-            &t[k]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_f64().unwrap() as f32)
-                .collect::<Vec<_>>(),
-        )
-    };
-    let diag = (real("bounds_max") - real("bounds_min")).length();
-    let hdr = (bmax.z * 10.0).fract() >= 0.5;
-    let y10 = bmax.y * 10.0;
-    let denominator = 1.0 - (y10 - y10.floor());
-    let pos = read_exr(&dir.join(format!("{name}_pos.exr")));
-    let rot = read_exr(&dir.join(format!("{name}_rot.exr")));
-    let rows = t["rows_per_frame"].as_u64().unwrap() as usize;
-    assert_eq!(pos.height, rec.frame_count() * rows);
-    let mesh = dir.join(format!("{name}_mesh.glb"));
-    let report = validate_gltf(&mesh);
+    let vat = Vat::read(dir, name);
+    assert_eq!(vat.labs["Frame Count"], rec.frame_count());
+    assert_eq!(vat.positions_texture.height, rec.frame_count() * vat.rows_per_frame);
+    let report = validate_gltf(&dir.join(format!("{name}_mesh.glb")));
     assert_eq!(report["numErrors"], 0, "VAT rest mesh: {report:#}");
-    let (doc, buffers, _) = gltf::import(&mesh).unwrap();
-    let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
-    let reader = prim.reader(|b| Some(&buffers[b.index()]));
-    let positions: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
-    let uv = |set| -> Vec<[f32; 2]> { reader.read_tex_coords(set).unwrap().into_f32().collect() };
-    let (uv1, uv2, uv3) = (uv(1), uv(2), uv(3));
     let bodies = rec.body_count();
     let mut worst = 0f32;
     let mut checked = 0usize;
-    for (i, p) in positions.iter().enumerate() {
-        let p = Vec3::from_array(*p);
-        let col = (uv1[i][0] * pos.width as f32).floor() as usize;
-        let row = (uv1[i][1] * pos.height as f32).floor() as usize;
-        let body = row * pos.width + col;
+    for (i, &p) in vat.vertices.iter().enumerate() {
+        let body = vat.body_of(i);
         assert!(body < bodies, "vertex {i} points at texel {body}");
-        let pivot = Vec3::new(uv2[i][0], uv3[i][0], uv3[i][1]);
         for k in 0..rec.frame_count() {
-            let at = (row + k * rows) * pos.width + col;
-            let [r, g, b, a] = pos.texels[at];
-            let position =
-                if hdr { Vec3::new(r, g, b) } else { bmin + Vec3::new(r, g, b) * (bmax - bmin) };
-            let [x, y, z, _] = rot.texels[at];
-            let s = if hdr { [x, y, z] } else { [x, y, z].map(|c| (c - 0.5) * 2.0) };
-            let i4 = a * 4.0;
-            let q = decode_quat(i4.floor() as u32, s);
-            let scale = (1.0 - i4.fract()) / denominator;
+            let (played, scale) = vat.play(i, k);
             if rec.states[k * bodies + body].contains(CellState::HIDDEN) {
                 assert!(scale < 0.01, "hidden body {body} plays at scale {scale}");
                 continue;
             }
-            let played = q * (p - pivot) * scale + position;
             let want = rec.poses[k * bodies + body].transform_point(p);
-            worst = worst.max((played - want).length() / diag);
+            worst = worst.max((played - want).length() / vat.diagonal);
             checked += 1;
         }
     }

@@ -1,0 +1,167 @@
+//! Reads a VAT export back the way the SideFX Labs rigid-body shader plays it: the rest mesh's
+//! texture coordinates give each vertex its texel and pivot, the textures give a position and
+//! a rotation per frame, the bounds in the metadata say how both are encoded.
+//!
+//! Written apart from the exporter, from the shader's description, so that a test decoding
+//! with it checks the files and not the exporter against itself. Shared by the pipeline's
+//! VAT tests and the root end-to-end test (`#[path]`).
+#![allow(dead_code, clippy::unwrap_used)]
+
+use std::path::Path;
+
+use exr::prelude::traits::*;
+use tessera_core::glam::{Quat, Vec3};
+
+/// An RGBA float texture.
+pub struct Texture {
+    pub width: usize,
+    pub height: usize,
+    pub texels: Vec<[f32; 4]>,
+}
+
+/// Reads the first RGBA layer of an EXR file.
+pub fn read_exr(path: &Path) -> Texture {
+    let image = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |size, _| (size.width(), vec![[0f32; 4]; size.width() * size.height()]),
+            |px: &mut (usize, Vec<[f32; 4]>), pos, (r, g, b, a): (f32, f32, f32, f32)| {
+                px.1[pos.y() * px.0 + pos.x()] = [r, g, b, a];
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .unwrap();
+    let size = image.layer_data.size;
+    Texture {
+        width: size.width(),
+        height: size.height(),
+        texels: image.layer_data.channel_data.pixels.1,
+    }
+}
+
+/// The Labs decode of a rotation texel: three stored components, the left-out one rebuilt.
+fn decode_quat(i: u32, s: [f32; 3]) -> Quat {
+    let w = (1.0 - s[0] * s[0] - s[1] * s[1] - s[2] * s[2]).max(0.0).sqrt();
+    match i {
+        0 => Quat::from_xyzw(s[0], s[1], s[2], w),
+        1 => Quat::from_xyzw(w, s[1], s[2], s[0]),
+        2 => Quat::from_xyzw(s[0], w, s[2], s[1]),
+        _ => Quat::from_xyzw(s[0], s[1], w, s[2]),
+    }
+}
+
+/// One VAT export (`NAME_pos.exr`, `NAME_rot.exr`, `NAME_mesh.glb`, `NAME_data.json`), read.
+pub struct Vat {
+    /// The Labs metadata (first element of the JSON array).
+    pub labs: serde_json::Value,
+    /// tessera's own metadata (`[1]["tessera"]`).
+    pub tessera: serde_json::Value,
+    /// The real bounds' diagonal, metres (tessera's metadata).
+    pub diagonal: f32,
+    /// Whether the textures hold plain floats (HDR) rather than values normalised to the bounds.
+    pub hdr: bool,
+    /// Texture rows per frame.
+    pub rows_per_frame: usize,
+    pub positions_texture: Texture,
+    pub rotations_texture: Texture,
+    /// The rest mesh's vertices.
+    pub vertices: Vec<Vec3>,
+    /// Each vertex's texel column and row in the first frame.
+    pub texel: Vec<(usize, usize)>,
+    /// Each vertex's pivot (uv2.x, uv3.x, uv3.y).
+    pub pivot: Vec<Vec3>,
+    bound_min: Vec3,
+    bound_max: Vec3,
+    denominator: f32,
+}
+
+impl Vat {
+    /// Reads the export `name` in `dir`.
+    pub fn read(dir: &Path, name: &str) -> Vat {
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join(format!("{name}_data.json"))).unwrap())
+                .unwrap();
+        let labs = json[0].clone();
+        let tessera = json[1]["tessera"].clone();
+        let f = |k: &str| labs[k].as_f64().unwrap() as f32;
+        let bound_min = Vec3::new(f("Bound Min X"), f("Bound Min Y"), f("Bound Min Z"));
+        let bound_max = Vec3::new(f("Bound Max X"), f("Bound Max Y"), f("Bound Max Z"));
+        let real = |k: &str| {
+            Vec3::from_slice(
+                &tessera[k]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap() as f32)
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let diagonal = (real("bounds_max") - real("bounds_min")).length();
+        // The flags the shader reads from the bounds (its own f32 arithmetic).
+        let hdr = (bound_max.z * 10.0).fract() >= 0.5;
+        let y10 = bound_max.y * 10.0;
+        let denominator = 1.0 - (y10 - y10.floor());
+        let positions_texture = read_exr(&dir.join(format!("{name}_pos.exr")));
+        let rotations_texture = read_exr(&dir.join(format!("{name}_rot.exr")));
+        let rows_per_frame = tessera["rows_per_frame"].as_u64().unwrap() as usize;
+
+        let (doc, buffers, _) = gltf::import(dir.join(format!("{name}_mesh.glb"))).unwrap();
+        let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
+        let reader = prim.reader(|b| Some(&buffers[b.index()]));
+        let vertices: Vec<Vec3> = reader.read_positions().unwrap().map(Vec3::from_array).collect();
+        let uv =
+            |set| -> Vec<[f32; 2]> { reader.read_tex_coords(set).unwrap().into_f32().collect() };
+        let (uv1, uv2, uv3) = (uv(1), uv(2), uv(3));
+        let (w, h) = (positions_texture.width as f32, positions_texture.height as f32);
+        let texel = uv1
+            .iter()
+            .map(|t| ((t[0] * w).floor() as usize, (t[1] * h).floor() as usize))
+            .collect();
+        let pivot =
+            (0..vertices.len()).map(|i| Vec3::new(uv2[i][0], uv3[i][0], uv3[i][1])).collect();
+        Vat {
+            labs,
+            tessera,
+            diagonal,
+            hdr,
+            rows_per_frame,
+            positions_texture,
+            rotations_texture,
+            vertices,
+            texel,
+            pivot,
+            bound_min,
+            bound_max,
+            denominator,
+        }
+    }
+
+    /// The body whose texel vertex `vertex` reads (texel index in the first frame's rows).
+    pub fn body_of(&self, vertex: usize) -> usize {
+        let (col, row) = self.texel[vertex];
+        row * self.positions_texture.width + col
+    }
+
+    /// Where the shader draws `vertex` at `frame`, and the scale it plays the piece at.
+    pub fn play(&self, vertex: usize, frame: usize) -> (Vec3, f32) {
+        let (col, row) = self.texel[vertex];
+        let at = (row + frame * self.rows_per_frame) * self.positions_texture.width + col;
+        let [r, g, b, a] = self.positions_texture.texels[at];
+        let position = if self.hdr {
+            Vec3::new(r, g, b)
+        } else {
+            self.bound_min + Vec3::new(r, g, b) * (self.bound_max - self.bound_min)
+        };
+        let [x, y, z, _] = self.rotations_texture.texels[at];
+        let s = if self.hdr { [x, y, z] } else { [x, y, z].map(|c| (c - 0.5) * 2.0) };
+        let i4 = a * 4.0;
+        let q = decode_quat(i4.floor() as u32, s);
+        let scale = (1.0 - i4.fract()) / self.denominator;
+        let p = self.vertices[vertex];
+        let pivot = self.pivot[vertex];
+        (q * (p - pivot) * scale + position, scale)
+    }
+}
