@@ -53,6 +53,7 @@ pub use export::{
     export_gltf, export_mesh_sequence, export_points, export_usd, export_vat,
 };
 pub use run::{
-    Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus, run_scene,
+    Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus, TrackedShot,
+    run_scene, track_scene,
 };
 pub use scene::Scene;

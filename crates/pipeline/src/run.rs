@@ -276,6 +276,56 @@ pub fn run_scene(
     options: &RunOptions,
     progress: ProgressFn<'_>,
 ) -> Result<RunReport, PipelineError> {
+    run_stages(scene, options, false, progress).map(|(report, _)| report)
+}
+
+/// A shot run up to its tracking: the template tessellation and the track file's record, as
+/// the simulation and the viewer take them.
+#[derive(Debug, Clone)]
+pub struct TrackedShot {
+    /// What the run did (the simulation and export stages are reported as skipped).
+    pub report: RunReport,
+    /// The template tessellation (the template frame's CVT).
+    pub tessellation: Tessellation,
+    /// The tracks, with the cell patches and per-cell errors.
+    pub tracks: TrackRecord,
+}
+
+/// Runs a scene's capture, CVT and tracking stages (reusing the cache as [`run_scene`] does)
+/// and returns the template and its tracks, without simulating or exporting: what an
+/// interactive tool needs to simulate the shot itself.
+///
+/// # Errors
+/// As [`run_scene`]; `options.only` must be `None`, `Cvt` or `Track`, and `options.frames`
+/// (a chunk) is refused, since tracking needs every frame.
+pub fn track_scene(
+    scene: &Scene,
+    options: &RunOptions,
+    progress: ProgressFn<'_>,
+) -> Result<TrackedShot, PipelineError> {
+    if options.frames.is_some() || options.only.is_some_and(|o| o > Stage::Track) {
+        return Err(PipelineError::Options(
+            "tracking a scene needs every frame and stops before the simulation: give no \
+             frame chunk and no --only after track"
+                .into(),
+        ));
+    }
+    match run_stages(scene, options, true, progress)? {
+        (report, Some((tessellation, tracks))) => Ok(TrackedShot { report, tessellation, tracks }),
+        (_, None) => Err(PipelineError::Options(
+            "the run stopped before tracking (--only cvt): run the tracking too".into(),
+        )),
+    }
+}
+
+/// The stages of [`run_scene`]; with `until_track`, returns after the tracking with the
+/// template and the tracks.
+fn run_stages(
+    scene: &Scene,
+    options: &RunOptions,
+    until_track: bool,
+    progress: ProgressFn<'_>,
+) -> Result<(RunReport, Option<(Tessellation, TrackRecord)>), PipelineError> {
     let started = Instant::now();
     let input = scene.input()?;
     let frames = scene.frames()?;
@@ -533,7 +583,7 @@ pub fn run_scene(
             run.finish(skipped(s, if whole { "--only cvt" } else { "frame chunk" }));
         }
         run.report.seconds = started.elapsed().as_secs_f64();
-        return Ok(run.report);
+        return Ok((run.report, None));
     }
 
     // ---- template tessellation (needed by tracking, simulation and export).
@@ -669,6 +719,13 @@ pub fn run_scene(
             record
         }
     };
+    if until_track {
+        for s in [Stage::Simulate, Stage::Export] {
+            run.finish(skipped(s, "stopped after tracking"));
+        }
+        run.report.seconds = started.elapsed().as_secs_f64();
+        return Ok((run.report, Some((template_tess, record))));
+    }
     let tracks = &record.tracks;
 
     // ---- simulation with effects.
@@ -765,7 +822,7 @@ pub fn run_scene(
     if only == Some(Stage::Simulate) {
         run.finish(skipped(Stage::Export, "--only simulate"));
         run.report.seconds = started.elapsed().as_secs_f64();
-        return Ok(run.report);
+        return Ok((run.report, None));
     }
 
     // ---- export.
@@ -822,7 +879,7 @@ pub fn run_scene(
         });
     }
     run.report.seconds = started.elapsed().as_secs_f64();
-    Ok(run.report)
+    Ok((run.report, None))
 }
 
 enum InputKind {
