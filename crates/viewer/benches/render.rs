@@ -14,10 +14,20 @@
 //! simulation restarted whenever it reaches the end, so it runs the whole time. It prints
 //! the frame rate and the longest frame within half a second of a restart.
 //! `TESSERA_BENCH_LIVE_SECONDS=S` sets its length (default 12; smoke 1).
+//! The worker is paced as the window paces it while playing ([`tessera_viewer::live::LiveSim::pace`],
+//! 45 frames ahead of the playhead at most); `TESSERA_BENCH_LIVE_UNPACED=1` lets it run flat
+//! out instead. `TESSERA_BENCH_LIVE_IDLE=1` is the control: one run, no restarts, so that after the first
+//! second or two the worker is idle and the frames show what drawing alone costs on the
+//! machine as it is (other processes included).
 //!
 //! Run: `cargo bench -p tessera-viewer --bench render`.
 
 use std::process::ExitCode;
+
+/// The allocator of the `tessera` binary (see the cli's main.rs), so that the figures match
+/// `tessera view`.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use std::time::Instant;
 
 use tessera_core::RigidPose;
@@ -39,6 +49,27 @@ fn process_cpu_seconds() -> Option<f64> {
     let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
     // The kernel reports them in USER_HZ, which is 100 on Linux.
     Some(ticks / 100.0)
+}
+
+/// CPU seconds of each thread of this process by name (`comm`), on Linux: which threads
+/// (lavapipe's, the simulation worker's, rayon's) take the cores.
+fn thread_cpu_seconds() -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> = Vec::new();
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return out };
+    for task in tasks.filter_map(Result::ok) {
+        let dir = task.path();
+        let name = std::fs::read_to_string(dir.join("comm")).unwrap_or_default().trim().to_owned();
+        let Ok(stat) = std::fs::read_to_string(dir.join("stat")) else { continue };
+        let Some(rest) = stat.rsplit_once(')').map(|r| r.1) else { continue };
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let ticks = f.get(11).and_then(|t| t.parse::<f64>().ok()).unwrap_or(0.0)
+            + f.get(12).and_then(|t| t.parse::<f64>().ok()).unwrap_or(0.0);
+        match out.iter_mut().find(|(n, _)| *n == name) {
+            Some(e) => e.1 += ticks / 100.0,
+            None => out.push((name, ticks / 100.0)),
+        }
+    }
+    out
 }
 
 /// The built-in runner at rest cut into `cells` CVT cells (10 L-BFGS iterations).
@@ -261,7 +292,10 @@ fn run_live(
     let mut live = LiveSim::new(shot.clone(), settings.clone())?;
     let mut scratch = FrameScratch::default();
     let mut camera: Option<Camera> = None;
-    let (mut times, mut after_restart) = (Vec::new(), Vec::new());
+    let (mut times, mut after_restart, mut others) = (Vec::new(), Vec::new(), Vec::new());
+    // Where the time of each frame near a restart goes: (total, poll, prepare, render call,
+    // GPU wait, ms since the restart), milliseconds.
+    let mut near: Vec<[f64; 6]> = Vec::new();
     let mut last_change = Instant::now();
     let mut last_restart = Instant::now();
     let mut physics = Vec::new();
@@ -270,11 +304,15 @@ fn run_live(
     let mut restarts = 0;
     let mut playhead = 0usize;
     let mut frame_clock = Instant::now();
+    let idle = std::env::var("TESSERA_BENCH_LIVE_IDLE").is_ok_and(|v| v == "1");
+    let unpaced = std::env::var("TESSERA_BENCH_LIVE_UNPACED").is_ok_and(|v| v == "1");
     let begin = Instant::now();
     let cpu_start = process_cpu_seconds();
+    let threads_start = thread_cpu_seconds();
     while begin.elapsed().as_secs_f64() < seconds {
         let t0 = Instant::now();
         live.poll(64);
+        let t_poll = t0.elapsed().as_secs_f64() * 1e3;
         if let Some(newest) = live.frame_at_or_before(live.frame_count().saturating_sub(1))
             && newest.physics_ms > 0.0
             && physics_seen != Some(newest.index)
@@ -282,7 +320,9 @@ fn run_live(
             physics_seen = Some(newest.index);
             physics.push(newest.physics_ms);
         }
-        if last_change.elapsed().as_secs_f64() >= 1.0 {
+        if idle {
+            // The control: the first run only.
+        } else if last_change.elapsed().as_secs_f64() >= 1.0 {
             let on = !settings.effect("erosion").is_some_and(|e| e.enabled);
             if let Some(e) = settings.effect_mut("erosion") {
                 e.enabled = on;
@@ -299,6 +339,10 @@ fn run_live(
             last_restart = Instant::now();
             restarts += 1;
         }
+        // As the window does while playing: the worker keeps 45 frames (1.5 s) ahead at most.
+        if !unpaced {
+            live.pace(Some(playhead), 45);
+        }
         // Play at 30 fps, holding where the simulation has not reached yet.
         if frame_clock.elapsed().as_secs_f64() >= live.frame_interval() {
             frame_clock = Instant::now();
@@ -313,19 +357,34 @@ fn run_live(
                 ..Default::default()
             }),
         };
+        let t1 = Instant::now();
         let _ = scratch.prepare(&shot, &frame, ColorMode::Patch, &ColorSettings::default());
         let view = scratch.frame(&frame);
         let cam = *camera.get_or_insert_with(|| {
             renderer.scene_bounds(&view).map(|b| Camera::frame_bounds(&b)).unwrap_or_default()
         });
+        let t2 = Instant::now();
         renderer.render(&view, &cam, &target.view)?;
+        let t3 = Instant::now();
         gpu.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| tessera_viewer::ViewerError::ReadBack { reason: e.to_string() })?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         times.push(ms);
-        if last_restart.elapsed().as_secs_f64() < 0.5 {
+        let since = last_restart.elapsed().as_secs_f64();
+        if since < 0.5 {
             after_restart.push(ms);
+            let d = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+            near.push([
+                ms,
+                t_poll,
+                d(t1, t2),
+                d(t2, t3),
+                t3.elapsed().as_secs_f64() * 1e3,
+                since * 1e3,
+            ]);
+        } else {
+            others.push(ms);
         }
     }
     let cpu = match (cpu_start, process_cpu_seconds()) {
@@ -337,7 +396,9 @@ fn run_live(
         if v.is_empty() { (0.0, 0.0) } else { (v[v.len() / 2], v[v.len() - 1]) }
     };
     let (median, worst) = stats(&mut times);
-    let (_, worst_restart) = stats(&mut after_restart);
+    let (near_median, worst_restart) = stats(&mut after_restart);
+    let (other_median, other_worst) = stats(&mut others);
+    let p95 = |v: &[f64]| if v.is_empty() { 0.0 } else { v[(v.len() - 1) * 95 / 100] };
     let (physics_median, _) = stats(&mut physics);
     println!();
     println!(
@@ -350,7 +411,39 @@ fn run_live(
     println!("  longest frame      {worst:.2} ms");
     println!("  process CPU        {cpu} ms per frame drawn (drawing and simulation together)");
     println!("  longest within 0.5 s of a restart {worst_restart:.2} ms");
+    println!(
+        "  near a restart     median {near_median:.1} ms, p95 {:.1} ms, max {worst_restart:.1} ms ({} frames)",
+        p95(&after_restart),
+        after_restart.len()
+    );
+    println!(
+        "  other frames       median {other_median:.1} ms, p95 {:.1} ms, max {other_worst:.1} ms ({} frames)",
+        p95(&others),
+        others.len()
+    );
+    near.sort_by(|a, b| b[0].total_cmp(&a[0]));
+    for f in near.iter().take(3) {
+        println!(
+            "  slow frame near a restart: {:.1} ms = poll {:.2} + prepare {:.2} + render call {:.1} + GPU wait {:.1}, {:.0} ms after the restart",
+            f[0], f[1], f[2], f[3], f[4], f[5]
+        );
+    }
     println!("  longest restart call {restart_call_ms:.3} ms (the UI thread's part of a restart)");
     println!("  physics per step   {physics_median:.2} ms (median over the frames streamed)");
+    let mut per_thread: Vec<(String, f64)> = thread_cpu_seconds()
+        .into_iter()
+        .map(|(name, t)| {
+            let before = threads_start.iter().find(|(n, _)| *n == name).map_or(0.0, |e| e.1);
+            (name, t - before)
+        })
+        .filter(|(_, t)| *t > 0.0)
+        .collect();
+    per_thread.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let line: Vec<String> = per_thread
+        .iter()
+        .take(6)
+        .map(|(n, t)| format!("{n} {:.0}%", 100.0 * t / seconds.max(1e-9)))
+        .collect();
+    println!("  CPU by thread      {} (of one core, over the run)", line.join(", "));
     Ok(())
 }

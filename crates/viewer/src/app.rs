@@ -14,7 +14,15 @@
 //! Playback holds at the last simulated frame while the simulation catches up.
 //!
 //! [`ViewerApp::new`] shows a fixed [`ViewerScene`] (no simulation); [`ViewerApp::live`]
-//! opens a [`Scene`] and simulates it.
+//! simulates a loaded [`Scene`]; [`ViewerApp::opening`] loads one on a helper thread first.
+//!
+//! Opening a scene (the "Open" button, or [`ViewerApp::open_path`]) never blocks the window:
+//! the scene is read and its shot loaded on a [`crate::pipeline::PipelineJob`] thread. For a
+//! pipeline scene that runs the capture, CVT and tracking stages (cached), and the scene panel
+//! shows the pipeline's progress events (stage, done of total, the latest message, every
+//! finished stage's report) with a "Cancel" button; errors (a pipeline scene's name the key
+//! and line) appear in the panel in red. "Export" runs the pipeline's simulation and export of
+//! the edited settings the same way; "Save scene" writes them back into the scene file.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -27,6 +35,7 @@ use tessera_core::{CellState, RigidPose, Tessellation};
 use crate::ViewerError;
 use crate::headless::{FollowCamera, FrameScratch, performer_centre};
 use crate::live::{LiveFrame, LiveSettings, LiveSim, Shot};
+use crate::pipeline::{JobKind, JobStatus, PipelineJob};
 use crate::renderer::{
     Camera, ColorInputs, ColorMode, ColorSettings, Frame, OffscreenTarget, Prop, PropShape,
     RenderSettings, Renderer, body_colors, read_texture_rgba, save_png,
@@ -170,8 +179,14 @@ pub fn run_viewer(scene: ViewerScene, options: ViewerOptions) -> Result<(), View
 /// The scene's loading errors, and [`ViewerError::Window`] when no window or wgpu surface
 /// can be created.
 pub fn run_live_viewer(scene: Scene, options: ViewerOptions) -> Result<(), ViewerError> {
-    let shot = scene.load_shot()?;
-    let app = ViewerApp::live(scene, shot, options)?;
+    // A pipeline scene may take minutes to track the first time: the window opens at once
+    // and shows the pipeline's progress.
+    let app = if matches!(scene.source, SceneSource::Pipeline(_)) {
+        ViewerApp::opening(scene, options)
+    } else {
+        let shot = scene.load_shot()?;
+        ViewerApp::live(scene, shot, options)?
+    };
     let title = app.options.title.clone();
     let native = native_options(&app.options);
     eframe::run_native(&title, native, Box::new(move |_cc| Ok(Box::new(app))))
@@ -299,12 +314,14 @@ impl LiveState {
 
 /// What the app shows.
 enum Content {
+    /// Nothing yet (a scene is being opened).
+    Empty,
     Fixed(Box<ViewerScene>),
     Live(Box<LiveState>),
 }
 
 /// A scene being loaded on a helper thread.
-type Loading = std::sync::mpsc::Receiver<Result<(Scene, Shot), String>>;
+type Loading = PipelineJob<(Scene, Shot)>;
 
 /// The viewer app. See the [module docs](self).
 pub struct ViewerApp {
@@ -313,6 +330,14 @@ pub struct ViewerApp {
     gpu: Option<Gpu>,
     /// Set when the GPU side failed; shown instead of the view.
     error: Option<String>,
+    /// Whether [`ViewerApp::status`] reports a failure (shown in red).
+    status_is_error: bool,
+    /// The pipeline's export of the edited settings, while it runs.
+    exporting: Option<PipelineJob<tessera_pipeline::RunReport>>,
+    /// What the last opening or export reported, kept for the panel once it ended.
+    last_job: Option<JobStatus>,
+    /// The report of the last export that finished.
+    last_export: Option<tessera_pipeline::RunReport>,
     camera: Camera,
     follow: bool,
     follower: FollowCamera,
@@ -342,6 +367,10 @@ pub struct ViewerApp {
     last_restart: Option<Instant>,
 }
 
+/// Frames the simulation may run ahead of the playhead while playing (1.5 s at the default
+/// 30 recorded frames per second).
+const PACE_LEAD_FRAMES: usize = 45;
+
 /// Seconds between restarts while a setting is being dragged.
 const DRAG_RESTART_S: f64 = 0.3;
 
@@ -353,13 +382,17 @@ impl ViewerApp {
             Content::Live(l) => {
                 l.scene.path.as_ref().map_or("scene.toml".into(), |p| p.display().to_string())
             }
-            Content::Fixed(_) => "scene.toml".into(),
+            Content::Fixed(_) | Content::Empty => "scene.toml".into(),
         };
         ViewerApp {
             content,
             options,
             gpu: None,
             error: None,
+            status_is_error: false,
+            exporting: None,
+            last_job: None,
+            last_export: None,
             camera: Camera::default(),
             follow: true,
             follower: FollowCamera::default(),
@@ -392,6 +425,114 @@ impl ViewerApp {
         ViewerApp::with_content(Content::Fixed(Box::new(scene)), options)
     }
 
+    /// An app that opens `scene` on a helper thread (for a pipeline scene: its capture, CVT
+    /// and tracking, with progress in the scene panel) and then simulates it live.
+    pub fn opening(scene: Scene, options: ViewerOptions) -> ViewerApp {
+        let mut app = ViewerApp::with_content(Content::Empty, options);
+        if let Some(p) = &scene.path {
+            app.open_path = p.display().to_string();
+            app.save_path = p.display().to_string();
+        }
+        app.start_loading(move |progress| {
+            let shot = scene.load_shot_with(progress)?;
+            Ok((scene, shot))
+        });
+        app
+    }
+
+    /// Starts opening `path` (a pipeline or viewer scene file, a track file, a folder) on a
+    /// helper thread, as the "Open" button does; the current content stays on screen until
+    /// it is loaded.
+    pub fn open_path(&mut self, path: &std::path::Path) {
+        self.open_path = path.display().to_string();
+        let path = path.to_owned();
+        self.start_loading(move |progress| {
+            let scene = Scene::open(&path)?;
+            let shot = scene.load_shot_with(progress)?;
+            Ok((scene, shot))
+        });
+    }
+
+    /// Starts the pipeline's simulation and export of the edited settings of a pipeline
+    /// scene on a helper thread, as the "Export" button does.
+    pub fn start_export(&mut self) {
+        if self.exporting.is_some() {
+            return;
+        }
+        let Some(scene) = self.scene() else {
+            self.set_error("nothing to export: open a pipeline scene first".into());
+            return;
+        };
+        match PipelineJob::spawn(JobKind::Export, move |progress| scene.export(progress)) {
+            Ok(job) => self.exporting = Some(job),
+            Err(e) => self.set_error(format!("export failed: {e}")),
+        }
+    }
+
+    /// Saves the scene (source, edited settings) to `path`, as "Save scene" does: a
+    /// pipeline scene keeps its other tables. Sets the status line.
+    pub fn save_scene(&mut self, path: &std::path::Path) {
+        match self.scene().map(|s| s.save(path)) {
+            Some(Ok(lost)) if lost.is_empty() => {
+                self.set_status(format!("saved {}", path.display()));
+            }
+            Some(Ok(lost)) => {
+                self.set_status(format!(
+                    "saved {}; not written: {}",
+                    path.display(),
+                    lost.join("; ")
+                ));
+            }
+            Some(Err(e)) => self.set_error(format!("save failed: {e}")),
+            None => self.set_error("a fixed scene has no settings to save".into()),
+        }
+    }
+
+    /// The status line (the last thing opened, saved or exported, or what failed).
+    pub fn status(&self) -> &str {
+        &self.status
+    }
+
+    /// Whether the status line reports a failure.
+    pub fn status_is_error(&self) -> bool {
+        self.status_is_error
+    }
+
+    /// What the scene being opened has reported (its pipeline progress), while it loads.
+    pub fn loading_status(&self) -> Option<&JobStatus> {
+        self.loading.as_ref().map(PipelineJob::status)
+    }
+
+    /// What the running export has reported.
+    pub fn export_status(&self) -> Option<&JobStatus> {
+        self.exporting.as_ref().map(PipelineJob::status)
+    }
+
+    /// What the last opening or export that ended reported.
+    pub fn last_job(&self) -> Option<&JobStatus> {
+        self.last_job.as_ref()
+    }
+
+    /// The pipeline's report of the last export that finished.
+    pub fn last_export(&self) -> Option<&tessera_pipeline::RunReport> {
+        self.last_export.as_ref()
+    }
+
+    /// Whether a scene is being opened or an export runs.
+    pub fn is_busy(&self) -> bool {
+        self.loading.is_some() || self.exporting.is_some()
+    }
+
+    fn set_status(&mut self, text: String) {
+        self.status = text;
+        self.status_is_error = false;
+    }
+
+    fn set_error(&mut self, text: String) {
+        self.status = text;
+        self.status_is_error = true;
+    }
+
     /// An app simulating `shot` (loaded from `scene`) live with the scene's settings.
     ///
     /// # Errors
@@ -403,7 +544,7 @@ impl ViewerApp {
     ) -> Result<ViewerApp, ViewerError> {
         let builtin = match &scene.source {
             SceneSource::Builtin(b) => Some(*b),
-            SceneSource::Files { .. } => None,
+            SceneSource::Files { .. } | SceneSource::Pipeline(_) => None,
         };
         let mut app =
             ViewerApp::with_content(Content::Live(Box::new(LiveState::new(scene, shot)?)), options);
@@ -417,7 +558,7 @@ impl ViewerApp {
     pub fn simulation(&self) -> Option<&LiveSim> {
         match &self.content {
             Content::Live(l) => Some(&l.sim),
-            Content::Fixed(_) => None,
+            Content::Fixed(_) | Content::Empty => None,
         }
     }
 
@@ -425,7 +566,7 @@ impl ViewerApp {
     pub fn simulation_mut(&mut self) -> Option<&mut LiveSim> {
         match &mut self.content {
             Content::Live(l) => Some(&mut l.sim),
-            Content::Fixed(_) => None,
+            Content::Fixed(_) | Content::Empty => None,
         }
     }
 
@@ -433,7 +574,7 @@ impl ViewerApp {
     pub fn edited_settings(&self) -> Option<&LiveSettings> {
         match &self.content {
             Content::Live(l) => Some(&l.edited),
-            Content::Fixed(_) => None,
+            Content::Fixed(_) | Content::Empty => None,
         }
     }
 
@@ -441,7 +582,7 @@ impl ViewerApp {
     pub fn scene(&self) -> Option<Scene> {
         match &self.content {
             Content::Live(l) => Some(Scene { settings: l.edited.clone(), ..l.scene.clone() }),
-            Content::Fixed(_) => None,
+            Content::Fixed(_) | Content::Empty => None,
         }
     }
 
@@ -531,12 +672,26 @@ impl ViewerApp {
             Content::Fixed(s) => {
                 ui.label(format!("fixed scene, {} cells", s.tessellation.len()));
             }
+            Content::Empty => {
+                ui.label("no scene yet");
+            }
         }
-        if self.loading.is_some() {
-            ui.horizontal(|ui| {
-                ui.spinner();
-                ui.label("loading…");
-            });
+        if let Some(job) = &mut self.loading {
+            if job_panel(ui, job.status()) {
+                job.cancel();
+            }
+        } else if let Some(job) = &mut self.exporting {
+            if job_panel(ui, job.status()) {
+                job.cancel();
+            }
+        } else if let Some(status) = &self.last_job {
+            egui::CollapsingHeader::new(format!("last {} run", status.kind.name()))
+                .default_open(false)
+                .show(ui, |ui| {
+                    for r in &status.finished {
+                        ui.small(format!("{}: {} ({})", r.stage, r.status.name(), r.detail));
+                    }
+                });
         }
         ui.horizontal(|ui| {
             let label = ui.label("cells");
@@ -547,7 +702,7 @@ impl ViewerApp {
         if ui.button("Load built-in runner").clicked() {
             let settings = self.edited_settings().cloned().unwrap_or_default();
             let scene = Scene { source: SceneSource::Builtin(self.builtin), settings, path: None };
-            self.start_loading(move || {
+            self.start_loading(move |_| {
                 let shot = scene.load_shot()?;
                 Ok((scene, shot))
             });
@@ -560,13 +715,9 @@ impl ViewerApp {
                     .desired_width(150.0),
             )
             .labelled_by(label.id);
-            if ui.button("Open").clicked() {
+            if ui.add_enabled(self.loading.is_none(), egui::Button::new("Open")).clicked() {
                 let path = PathBuf::from(self.open_path.trim());
-                self.start_loading(move || {
-                    let scene = Scene::open(&path)?;
-                    let shot = scene.load_shot()?;
-                    Ok((scene, shot))
-                });
+                self.open_path(&path);
             }
         });
         ui.horizontal(|ui| {
@@ -575,38 +726,66 @@ impl ViewerApp {
                 .labelled_by(label.id);
             if ui.button("Save scene").clicked() {
                 let path = PathBuf::from(self.save_path.trim());
-                self.status = match self.scene() {
-                    Some(scene) => match scene.save(&path) {
-                        Ok(()) => format!("saved {}", path.display()),
-                        Err(e) => format!("save failed: {e}"),
-                    },
-                    None => "a fixed scene has no settings to save".into(),
-                };
+                self.save_scene(&path);
             }
         });
+        let pipeline = matches!(&self.content,
+            Content::Live(l) if matches!(l.scene.source, SceneSource::Pipeline(_)));
+        if pipeline {
+            let idle = self.exporting.is_none();
+            let button = egui::Button::new("Export (pipeline)");
+            if ui
+                .add_enabled(idle, button)
+                .on_hover_text(
+                    "runs the pipeline's simulation and export of these settings into the \
+                     scene's output folder",
+                )
+                .clicked()
+            {
+                self.start_export();
+            }
+        }
     }
 
     fn start_loading(
         &mut self,
-        load: impl FnOnce() -> Result<(Scene, Shot), ViewerError> + Send + 'static,
+        load: impl FnOnce(crate::scene::ProgressCallback<'_>) -> Result<(Scene, Shot), ViewerError>
+        + Send
+        + 'static,
     ) {
-        let (tx, rx) = std::sync::mpsc::channel();
-        let spawned = std::thread::Builder::new().name("tessera-load".into()).spawn(move || {
-            let _ = tx.send(load().map_err(|e| e.to_string()));
-        });
-        match spawned {
-            Ok(_) => self.loading = Some(rx),
-            Err(e) => self.status = format!("could not start loading: {e}"),
+        // A newer opening replaces one in progress (which stops at its next event).
+        if let Some(mut old) = self.loading.take() {
+            old.cancel();
+        }
+        match PipelineJob::spawn(JobKind::Open, load) {
+            Ok(job) => self.loading = Some(job),
+            Err(e) => self.set_error(format!("could not start loading: {e}")),
+        }
+    }
+
+    fn poll_export(&mut self) {
+        let Some(job) = &mut self.exporting else { return };
+        let Some(result) = job.poll(256) else { return };
+        self.last_job = Some(job.status().clone());
+        self.exporting = None;
+        match result {
+            Ok(report) => {
+                self.set_status(format!(
+                    "exported {} files to {}",
+                    report.outputs.len(),
+                    report.out_dir.display()
+                ));
+                self.last_export = Some(report);
+            }
+            Err(e) => self.set_error(format!("export failed: {e}")),
         }
     }
 
     fn poll_loading(&mut self) {
-        let Some(rx) = &self.loading else { return };
-        let result = match rx.try_recv() {
-            Ok(r) => r,
-            Err(std::sync::mpsc::TryRecvError::Empty) => return,
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => Err("loading stopped".into()),
-        };
+        let Some(job) = &mut self.loading else { return };
+        // Bounded, so a burst of events never makes one UI frame long.
+        let Some(result) = job.poll(256) else { return };
+        self.last_job = Some(job.status().clone());
         self.loading = None;
         match result
             .and_then(|(scene, shot)| LiveState::new(scene, shot).map_err(|e| e.to_string()))
@@ -615,13 +794,13 @@ impl ViewerApp {
                 if let Some(p) = &state.scene.path {
                     self.save_path = p.display().to_string();
                 }
-                self.status = format!("opened {}", state.sim.shot().name);
+                self.set_status(format!("opened {}", state.sim.shot().name));
                 self.content = Content::Live(Box::new(state));
                 self.timeline.frame = 0;
                 self.needs_framing = true;
                 self.colors_dirty = true;
             }
-            Err(e) => self.status = format!("open failed: {e}"),
+            Err(e) => self.set_error(format!("open failed: {e}")),
         }
     }
 
@@ -737,7 +916,9 @@ impl ViewerApp {
             egui::CollapsingHeader::new("Stats")
                 .default_open(true)
                 .show(ui, |ui| self.stats_panel(ui));
-            if !self.status.is_empty() {
+            if self.status_is_error {
+                ui.colored_label(egui::Color32::LIGHT_RED, &self.status);
+            } else if !self.status.is_empty() {
                 ui.label(&self.status);
             }
         });
@@ -797,6 +978,9 @@ impl ViewerApp {
             self.stats.max_ui_ms_since_restart = 0.0;
             self.last_restart = Some(Instant::now());
         }
+        // Playing, the worker keeps only so far ahead of the playhead: the drawing needs the
+        // other core (see `LiveSim::pace`). Paused, it simulates the rest of the shot.
+        live.sim.pace(self.timeline.playing.then_some(self.timeline.frame), PACE_LEAD_FRAMES);
         // Bounded, so a burst of frames never makes one UI frame long.
         live.sim.poll(64);
         self.timeline.frame = self.timeline.frame.min(live.sim.frame_count().saturating_sub(1));
@@ -834,6 +1018,13 @@ impl ViewerApp {
         let drawn = match &mut self.content {
             Content::Fixed(_) => self.draw_fixed(),
             Content::Live(_) => self.draw_live(),
+            Content::Empty => {
+                let text =
+                    if self.loading.is_some() { "opening the scene…" } else { "open a scene" };
+                message(ui, text);
+                ui.ctx().request_repaint();
+                return;
+            }
         };
         if let Err(e) = drawn {
             self.error = Some(e.to_string());
@@ -858,6 +1049,7 @@ impl ViewerApp {
         if self.animate
             || live_busy
             || self.loading.is_some()
+            || self.exporting.is_some()
             || self.options.screenshot_and_exit.is_some()
         {
             ui.ctx().request_repaint();
@@ -1060,6 +1252,32 @@ impl SettingVisitor for PanelVisitor<'_> {
     }
 }
 
+/// Draws a running job's progress (stage, done of total, the latest message, the stages
+/// finished); returns whether "Cancel" was clicked.
+fn job_panel(ui: &mut egui::Ui, status: &JobStatus) -> bool {
+    ui.horizontal(|ui| {
+        ui.spinner();
+        ui.label(match &status.latest {
+            Some(p) => format!("{}: {} {}/{}", status.kind.name(), p.stage, p.done, p.total),
+            None => format!("{}…", status.kind.name()),
+        });
+    });
+    if let Some(p) = &status.latest {
+        let fraction = if p.total > 0 { p.done as f32 / p.total as f32 } else { 0.0 };
+        ui.add(egui::ProgressBar::new(fraction.clamp(0.0, 1.0)).show_percentage());
+        ui.small(&p.message);
+    }
+    for r in &status.finished {
+        ui.small(format!("{}: {} ({:.1} s)", r.stage, r.status.name(), r.seconds));
+    }
+    if status.cancelled {
+        ui.label("stopping at the next step…");
+        false
+    } else {
+        ui.button("Cancel").clicked()
+    }
+}
+
 /// The poses to draw: the scene's (or every cell at rest), lifted by a travelling wave when
 /// `time` (seconds) is given, so that a running frame loop is visible.
 fn fill_poses(scene: &ViewerScene, time: Option<f32>, out: &mut Vec<RigidPose>) {
@@ -1084,6 +1302,7 @@ impl ViewerApp {
         let dt = self.last_frame_start.map_or(0.0, |t| start.duration_since(t).as_secs_f64());
         self.last_frame_start = Some(start);
         self.poll_loading();
+        self.poll_export();
         if let Content::Live(live) = &self.content {
             let count = live.sim.frame_count();
             // The last frame of the run of simulated frames from frame 0: playback holds there.

@@ -154,6 +154,15 @@ pub enum ViewerError {
         /// What is wrong.
         reason: String,
     },
+    /// The pipeline refused a pipeline scene file or failed while running it (capture, CVT,
+    /// tracking, simulation, export), or was stopped. A bad scene file's message names the
+    /// file, the line and the key: fix that key.
+    #[error("pipeline: {source}")]
+    Pipeline {
+        /// What the pipeline said.
+        #[from]
+        source: tessera_pipeline::PipelineError,
+    },
     /// Writing a file failed. Check that the folder exists and is writable.
     #[error("writing {path}: {source}")]
     Write {
@@ -170,6 +179,9 @@ impl ViewerError {
     /// frame) rather than the machine (no adapter, a device or disk failure): retrying with
     /// the same input will not help.
     pub fn is_bad_input(&self) -> bool {
+        if let ViewerError::Pipeline { source } = self {
+            return source.is_bad_input();
+        }
         matches!(
             self,
             ViewerError::LengthMismatch { .. }

@@ -9,8 +9,16 @@
 //!   `tessera-sim`'s synthetic runner) simulated with the effects of `tessera-effects` in a
 //!   worker thread that streams frames and restarts from any frame when a setting changes.
 //! - [`settings`]: every effect and simulation setting walked field by field, for the effect
-//!   panel and the TOML settings file alike; [`scene`]: what the viewer opens (scene files,
-//!   track files, folders) and saves.
+//!   panel and the TOML settings file alike; [`scene`]: what the viewer opens and saves:
+//!   pipeline scene files (`tessera run`'s TOML, e.g. `assets/demo.toml`: captured, tessellated
+//!   and tracked through `tessera-pipeline` and its cache, then simulated live with the
+//!   scene's simulation and effect settings), the built-in runner, track files, folders
+//!   written by the pipeline or `tessera track`, and the viewer's own scene files.
+//! - [`pipeline`]: pipeline scenes in the viewer: their settings mapped onto the live
+//!   settings and back, "save" into the scene file (its other tables kept, written
+//!   atomically), and [`pipeline::PipelineJob`], a pipeline run on a helper thread with the
+//!   pipeline's progress events and a cancel (opening a scene, exporting the current
+//!   settings through the pipeline's simulation and export).
 //! - [`headless`]: simulated frames to renderer input, and [`headless::render_shot`] for
 //!   `tessera render`.
 //! - [`run_live_viewer`] / [`run_viewer`] / [`ViewerApp`]: the eframe window: scene, effect,
@@ -44,6 +52,7 @@ mod app;
 mod error;
 pub mod headless;
 pub mod live;
+pub mod pipeline;
 pub mod renderer;
 pub mod sample;
 pub mod scene;

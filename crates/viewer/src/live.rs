@@ -16,10 +16,16 @@
 //! starts at 0 s has then been running since the start). To see the whole shot with new
 //! settings, restart from frame 0.
 //!
+//! [`LiveSim::pace`] keeps the worker at most a given number of frames ahead of the playhead
+//! while the window plays: a simulation running flat out to the end of the shot takes a core
+//! that the drawing (Mesa lavapipe's threads, on a machine without a GPU) needs, and the
+//! frames it has made far ahead of the playhead are of no use yet. The worker waits between
+//! steps until the playhead comes within reach; paused, it runs to the end.
+//!
 //! [`run_to_end`] runs the same loop on the calling thread (for `tessera render`).
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::Instant;
@@ -263,6 +269,8 @@ pub struct LiveSim {
     events: Receiver<LiveEvent>,
     latest: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
+    /// The last frame the worker may simulate now ([`LiveSim::pace`]); `usize::MAX`: any.
+    limit: Arc<AtomicUsize>,
     worker: Option<JoinHandle<()>>,
     frames: Vec<Option<Arc<LiveFrame>>>,
     generation: u64,
@@ -305,11 +313,13 @@ impl LiveSim {
         let (ev_tx, ev_rx) = mpsc::channel::<LiveEvent>();
         let latest = Arc::new(AtomicU64::new(0));
         let stop = Arc::new(AtomicBool::new(false));
+        let limit = Arc::new(AtomicUsize::new(usize::MAX));
         let worker = {
             let (shot, latest, stop) = (shot.clone(), latest.clone(), stop.clone());
+            let limit = limit.clone();
             std::thread::Builder::new()
                 .name("tessera-sim".into())
-                .spawn(move || worker_loop(&shot, &req_rx, &ev_tx, &latest, &stop))
+                .spawn(move || worker_loop(&shot, &req_rx, &ev_tx, &latest, &stop, &limit))
                 .map_err(|e| ViewerError::Window {
                     reason: format!("the simulation thread could not start: {e}"),
                 })?
@@ -322,6 +332,7 @@ impl LiveSim {
             events: ev_rx,
             latest,
             stop,
+            limit,
             worker: Some(worker),
             generation: 0,
             from_frame: 0,
@@ -404,6 +415,14 @@ impl LiveSim {
     /// Restarts asked for so far (the first run included).
     pub fn restarts(&self) -> u64 {
         self.restarts
+    }
+
+    /// Paces the worker: with `Some(playhead)`, it simulates at most `lead` frames past the
+    /// playhead and then waits for it (between steps, so a restart still stops it at once);
+    /// with `None` it runs to the end. Takes effect at the worker's next step.
+    pub fn pace(&self, playhead: Option<usize>, lead: usize) {
+        let limit = playhead.map_or(usize::MAX, |p| p.saturating_add(lead));
+        self.limit.store(limit, Ordering::SeqCst);
     }
 
     /// Asks for a run with `settings` from timeline frame `from_frame` (clamped to the
@@ -512,6 +531,7 @@ fn worker_loop(
     events: &Sender<LiveEvent>,
     latest: &AtomicU64,
     stop: &AtomicBool,
+    limit: &AtomicUsize,
 ) {
     while let Ok(mut request) = requests.recv() {
         // Only the newest request matters.
@@ -527,7 +547,8 @@ fn worker_loop(
         let generation = request.generation;
         let outdated =
             || stop.load(Ordering::SeqCst) || latest.load(Ordering::SeqCst) != generation;
-        let result = run(shot, &request.settings, request.from_frame, &outdated, |event| {
+        let hold = |index: usize| index > limit.load(Ordering::SeqCst);
+        let result = run(shot, &request.settings, request.from_frame, &outdated, &hold, |event| {
             let event = match event {
                 RunEvent::Started { build_ms } => {
                     LiveEvent::Started { generation, from_frame: request.from_frame, build_ms }
@@ -590,12 +611,14 @@ pub fn tracks_from_time(tracks: &CellTracks, time: f64) -> CellTracks {
 }
 
 /// Runs the shot from timeline frame `from_frame` to the end, calling `emit` for the start and
-/// every recorded frame. Returns `Ok(false)` when `outdated` said to stop.
+/// every recorded frame. Returns `Ok(false)` when `outdated` said to stop. Before the steps
+/// towards frame `index`, waits while `hold(index)` (the pacing).
 fn run(
     shot: &Shot,
     settings: &LiveSettings,
     from_frame: usize,
     outdated: &dyn Fn() -> bool,
+    hold: &dyn Fn(usize) -> bool,
     mut emit: impl FnMut(RunEvent),
 ) -> Result<bool, String> {
     let start = Instant::now();
@@ -641,6 +664,13 @@ fn run(
         if outdated() {
             return Ok(false);
         }
+        let next = from_frame + ((step - 1) / u64::from(record_every)) as usize + 1;
+        while hold(next) {
+            if outdated() {
+                return Ok(false);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
         let t = Instant::now();
         stack.before_step(tess, &mut world).map_err(|e| e.to_string())?;
         let t1 = Instant::now();
@@ -671,7 +701,7 @@ pub fn run_to_end(
 ) -> Result<Vec<LiveFrame>, ViewerError> {
     let total = frame_count(shot, settings);
     let mut frames = Vec::with_capacity(total);
-    run(shot, settings, 0, &|| false, |event| {
+    run(shot, settings, 0, &|| false, &|_| false, |event| {
         if let RunEvent::Frame(f) = event {
             frames.push(f);
             progress(frames.len(), total);
@@ -753,6 +783,25 @@ mod tests {
         assert_eq!(live.generation(), 6);
         assert!(live.wait(std::time::Duration::from_secs(60)), "{:?}", live.error());
         assert!(live.settings().effect("gravity_pull").unwrap().enabled);
+        assert_eq!(live.frames_ready(), live.frame_count());
+    }
+
+    #[test]
+    fn a_paced_run_waits_for_the_playhead_and_a_restart_still_stops_it() {
+        let shot = small_shot();
+        let settings = LiveSettings { extra_time: 0.0, ..LiveSettings::default() };
+        let mut live = LiveSim::new(shot, settings.clone()).unwrap();
+        live.pace(Some(2), 3);
+        // Frames 0 to 5 at most, however long it is left.
+        assert!(!live.wait(std::time::Duration::from_millis(1500)));
+        assert!(live.frame(5).is_some(), "{} frames ready", live.frames_ready());
+        assert!(live.frames_ready() <= 6, "{} frames ready past the lead", live.frames_ready());
+        // A held run is superseded by a restart at once, and unpaced it runs to the end.
+        let mut erosion = settings;
+        erosion.effect_mut("erosion").unwrap().enabled = true;
+        live.restart(erosion, 0);
+        live.pace(None, 0);
+        assert!(live.wait(std::time::Duration::from_secs(60)), "{:?}", live.error());
         assert_eq!(live.frames_ready(), live.frame_count());
     }
 

@@ -1,9 +1,22 @@
-//! What the viewer opens: the built-in runner, a tessellation with its track file, a folder
-//! holding them, or a viewer scene file (TOML) naming one of those plus the run's settings.
+//! What the viewer opens: a pipeline scene file, the built-in runner, a tessellation with its
+//! track file, a folder holding them, or a viewer scene file naming one of those plus the
+//! run's settings.
 //!
-//! The pipeline's scene type is not there yet, so the viewer reads and writes its own small
-//! scene file: a `[scene]` table saying where the shot comes from, then the settings of
-//! [`crate::settings`] (`[sim]`, `[effects.NAME]`):
+//! **Pipeline scene files** (the TOML file of `tessera run`, [`tessera_pipeline::Scene`], e.g.
+//! `assets/demo.toml`; told apart by their `[input]` table) are opened through the pipeline:
+//! [`Scene::load_shot_with`] runs its capture, CVT and tracking stages (each cached on disk,
+//! so a second opening reads them back) and reports the pipeline's progress events; the
+//! scene's `[simulation]` and `[[effects]]` become the live settings
+//! ([`crate::pipeline::live_settings`]). [`Scene::save`] writes the edited settings back into
+//! the file's `[simulation]` and `[[effects]]`, keeping every other table as written, through
+//! a temporary file and a rename; [`Scene::export`] runs the pipeline's simulation and export
+//! of the edited settings into the scene's output folder. Errors in a pipeline scene are the
+//! pipeline's, naming the key and its line. Relative paths in a pipeline scene are relative to
+//! the working directory, as for `tessera run`.
+//!
+//! **Viewer scene files** are the viewer's own small format: a `[scene]` table saying where
+//! the shot comes from, then the settings of [`crate::settings`] (`[sim]`,
+//! `[effects.NAME]`):
 //!
 //! ```toml
 //! [scene]
@@ -19,13 +32,29 @@
 //! speed = 0.2
 //! ```
 //!
-//! Relative paths are taken from the scene file's folder.
+//! Relative paths in a viewer scene are taken from the scene file's folder.
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+
+use tessera_pipeline::{Progress, RunOptions, RunReport};
 
 use crate::ViewerError;
 use crate::live::{BuiltinSettings, LiveSettings, Shot};
 use crate::settings::{settings_from_table, settings_table};
+
+/// The progress callback of the pipeline's runs: return `ControlFlow::Break(())` to stop.
+pub type ProgressCallback<'a> = &'a mut dyn FnMut(&Progress) -> ControlFlow<()>;
+
+/// A pipeline scene file, parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PipelineSource {
+    /// The scene as read (its `[simulation]` and `[[effects]]` as in the file: the viewer's
+    /// edits are [`Scene::settings`]).
+    pub scene: tessera_pipeline::Scene,
+    /// The file's text as read: saving keeps its other tables (and their comments).
+    pub text: String,
+}
 
 /// Where a shot comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +68,8 @@ pub enum SceneSource {
         /// The track file.
         tracks: PathBuf,
     },
+    /// A pipeline scene file ([`Scene::path`] names it).
+    Pipeline(Box<PipelineSource>),
 }
 
 impl Default for SceneSource {
@@ -69,11 +100,13 @@ pub fn template_beside(tracks: &Path) -> PathBuf {
 }
 
 impl Scene {
-    /// Opens `path`: a scene file (`.toml`), a track file (its template beside it), or a
-    /// folder holding one track file (and its template).
+    /// Opens `path`: a pipeline or viewer scene file (`.toml`), a track file (its template
+    /// beside it), or a folder holding one track file (and its template). Nothing is run yet:
+    /// [`Scene::load_shot`] does that.
     ///
     /// # Errors
-    /// [`ViewerError::Scene`] when the path is none of these or the file is malformed.
+    /// [`ViewerError::Scene`] when the path is none of these or a viewer scene file is
+    /// malformed; [`ViewerError::Pipeline`] naming the key and line of a bad pipeline scene.
     pub fn open(path: &Path) -> Result<Scene, ViewerError> {
         if path.is_dir() {
             let entries = std::fs::read_dir(path).map_err(|e| scene_error(path, e.to_string()))?;
@@ -100,7 +133,11 @@ impl Scene {
             Some("toml") => {
                 let text =
                     std::fs::read_to_string(path).map_err(|e| scene_error(path, e.to_string()))?;
-                Scene::from_toml(&text, path)
+                if crate::pipeline::is_pipeline_scene(&text) {
+                    Scene::from_pipeline_text(text, path)
+                } else {
+                    Scene::from_toml(&text, path)
+                }
             }
             Some("tracks") => Ok(Scene {
                 source: SceneSource::Files {
@@ -141,8 +178,44 @@ impl Scene {
         Ok(Scene { source, settings, path: Some(path.to_owned()) })
     }
 
-    /// The scene as a scene file's text; paths are written as given.
-    pub fn to_toml(&self) -> String {
+    /// Reads a pipeline scene file's text; `path` names it in errors and is the file "save"
+    /// writes to by default.
+    ///
+    /// # Errors
+    /// [`ViewerError::Pipeline`] with the pipeline's message (file, line, key).
+    pub fn from_pipeline_text(text: String, path: &Path) -> Result<Scene, ViewerError> {
+        let scene = tessera_pipeline::Scene::parse(&text, &path.display().to_string())?;
+        let settings = crate::pipeline::live_settings(&scene, path)?;
+        Ok(Scene {
+            source: SceneSource::Pipeline(Box::new(PipelineSource { scene, text })),
+            settings,
+            path: Some(path.to_owned()),
+        })
+    }
+
+    /// For a pipeline scene, the pipeline's scene with [`Scene::settings`] written into it,
+    /// and a line for every setting its file has no key for (see
+    /// [`crate::pipeline::apply_settings`]); `None` for the other sources.
+    ///
+    /// # Errors
+    /// An enabled effect that a scene file cannot hold (a morph).
+    pub fn pipeline_scene(
+        &self,
+    ) -> Result<Option<(tessera_pipeline::Scene, Vec<String>)>, ViewerError> {
+        let SceneSource::Pipeline(p) = &self.source else { return Ok(None) };
+        let mut scene = p.scene.clone();
+        let lost = crate::pipeline::apply_settings(&mut scene, &self.settings)?;
+        Ok(Some((scene, lost)))
+    }
+
+    /// The scene as a scene file's text: for a pipeline scene, the file as read with its
+    /// `[simulation]` and `[[effects]]` replaced by the settings; otherwise the viewer's
+    /// format, paths written as given.
+    ///
+    /// # Errors
+    /// For a pipeline scene, as [`Scene::pipeline_scene`] and
+    /// [`crate::pipeline::scene_text`].
+    pub fn to_toml(&self) -> Result<String, ViewerError> {
         let mut root = toml::Table::new();
         let mut scene = toml::Table::new();
         match &self.source {
@@ -160,28 +233,76 @@ impl Scene {
                     tessellation.to_string_lossy().into_owned().into(),
                 );
             }
+            SceneSource::Pipeline(p) => {
+                let mut scene = p.scene.clone();
+                crate::pipeline::apply_settings(&mut scene, &self.settings)?;
+                return crate::pipeline::scene_text(&p.text, &scene);
+            }
         }
         root.insert("scene".into(), toml::Value::Table(scene));
         root.extend(settings_table(&self.settings));
-        toml::Table::to_string(&root)
+        Ok(toml::Table::to_string(&root))
     }
 
-    /// Writes the scene file to `path`.
+    /// Writes the scene file to `path` atomically (a temporary file, then a rename). Returns,
+    /// for a pipeline scene, a line for every edited setting its file has no key for (not
+    /// written); empty otherwise.
     ///
     /// # Errors
-    /// [`ViewerError::Write`] when the file cannot be written.
-    pub fn save(&self, path: &Path) -> Result<(), ViewerError> {
-        std::fs::write(path, self.to_toml())
-            .map_err(|source| ViewerError::Write { path: path.into(), source })
+    /// [`ViewerError::Write`] when the file cannot be written; for a pipeline scene, an
+    /// enabled morph (scene files cannot hold one).
+    pub fn save(&self, path: &Path) -> Result<Vec<String>, ViewerError> {
+        let text = self.to_toml()?;
+        crate::pipeline::write_atomic(path, &text)?;
+        Ok(self.pipeline_scene()?.map(|(_, lost)| lost).unwrap_or_default())
     }
 
-    /// Loads the shot the scene names (builds the runner, or reads the files).
+    /// Runs the pipeline's simulation and export of the edited settings (the earlier stages
+    /// from the cache) into the scene's output folder, reporting progress.
+    ///
+    /// # Errors
+    /// [`ViewerError::Scene`] for a scene that is not a pipeline scene (the built-in runner
+    /// or track files have no pipeline scene to export); the pipeline's errors, or
+    /// `Cancelled` when `progress` asked to stop.
+    pub fn export(&self, progress: ProgressCallback<'_>) -> Result<RunReport, ViewerError> {
+        let Some((scene, _)) = self.pipeline_scene()? else {
+            return Err(scene_error(
+                self.path.as_deref().unwrap_or(Path::new("(scene)")),
+                "exporting runs the pipeline, which needs a pipeline scene file (a TOML file \
+                 with [input], as `tessera run` takes): open one",
+            ));
+        };
+        Ok(tessera_pipeline::run_scene(&scene, &RunOptions::default(), progress)?)
+    }
+
+    /// Loads the shot the scene names (builds the runner, reads the files, or runs a
+    /// pipeline scene's capture, CVT and tracking, reusing its cache).
     ///
     /// # Errors
     /// [`ViewerError::Scene`] naming the file that could not be read or that does not match
-    /// (a track file for another cell count).
+    /// (a track file for another cell count); [`ViewerError::Pipeline`] when a stage fails.
     pub fn load_shot(&self) -> Result<Shot, ViewerError> {
-        load_shot(&self.source)
+        self.load_shot_with(&mut |_| ControlFlow::Continue(()))
+    }
+
+    /// [`Scene::load_shot`], reporting the pipeline's progress events (a pipeline scene
+    /// only; the other sources load at once) and stopping when `progress` breaks.
+    ///
+    /// # Errors
+    /// As [`Scene::load_shot`], and the pipeline's `Cancelled` when stopped.
+    pub fn load_shot_with(&self, progress: ProgressCallback<'_>) -> Result<Shot, ViewerError> {
+        match &self.source {
+            SceneSource::Pipeline(p) => {
+                let tracked =
+                    tessera_pipeline::track_scene(&p.scene, &RunOptions::default(), progress)?;
+                let name = self.path.as_ref().and_then(|f| f.file_name()).map_or_else(
+                    || "pipeline scene".to_owned(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                Ok(crate::pipeline::shot_of(&p.scene, tracked, &name))
+            }
+            other => load_shot(other),
+        }
     }
 }
 
@@ -253,6 +374,10 @@ fn source_from_table(
 pub fn load_shot(source: &SceneSource) -> Result<Shot, ViewerError> {
     match source {
         SceneSource::Builtin(b) => Ok(Shot::builtin_runner(b)),
+        SceneSource::Pipeline(_) => {
+            Scene { source: source.clone(), settings: LiveSettings::default(), path: None }
+                .load_shot()
+        }
         SceneSource::Files { tessellation, tracks } => {
             let tess = tessera_io::read_tessellation(tessellation)
                 .map_err(|e| scene_error(tessellation, e.to_string()))?;
@@ -310,7 +435,7 @@ mod tests {
             ..Scene::default()
         };
         scene.settings.effect_mut("heat").unwrap().enabled = true;
-        let back = Scene::from_toml(&scene.to_toml(), Path::new("s.toml")).unwrap();
+        let back = Scene::from_toml(&scene.to_toml().unwrap(), Path::new("s.toml")).unwrap();
         assert_eq!(back.source, scene.source);
         assert_eq!(back.settings, scene.settings);
 

@@ -1,0 +1,287 @@
+//! Pipeline scene files in the viewer, on a tiny scene made in code (the pipeline's built-in
+//! procedural runner, 3 frames, about 80 cells: a few seconds in the ci profile): opening one
+//! runs capture, CVT and tracking with the pipeline's progress reaching the app, a cancel
+//! stops it, a bad scene shows the pipeline's key and line in the panel, "Save scene" writes
+//! the edited settings into the file (its other tables kept) and "Export" writes the
+//! pipeline's outputs.
+//!
+//! The window tests FAIL without an adapter unless `TESSERA_ALLOW_NO_GPU=1`; the test of the
+//! scene API needs none.
+#![allow(clippy::unwrap_used)]
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use tessera_effects::EffectSettings;
+use tessera_pipeline::scene::{EffectSection, ErosionSection, MeshesOutput};
+use tessera_pipeline::{Stage, StageStatus};
+use tessera_viewer::renderer::gpu::no_gpu_allowed;
+use tessera_viewer::renderer::{AdapterPreference, AdapterSettings, GpuContext};
+use tessera_viewer::scene::{Scene, SceneSource};
+use tessera_viewer::{ViewerApp, ViewerOptions, ViewerScene};
+
+/// The tiny scene: the built-in runner, 3 frames, coarse capture and CVT, one effect, a
+/// glTF as the only output; cache and outputs under `dir`.
+fn tiny_scene(dir: &Path) -> tessera_pipeline::Scene {
+    let mut s = tessera_pipeline::Scene::demo("1-3", 80, 4000);
+    s.capture.actor.resolution = 0.04;
+    s.tracking.patches = 4;
+    s.tracking.surface_points = 400;
+    s.cvt.template_iterations = 3;
+    s.cvt.iterations = 1;
+    s.simulation.extra_time = 0.1;
+    s.effects = vec![EffectSection::Erosion(ErosionSection {
+        start_time: 0.0,
+        speed: 0.2,
+        ..ErosionSection::default()
+    })];
+    s.outputs.dir = dir.join("out").to_string_lossy().into_owned();
+    s.outputs.usd = false;
+    s.outputs.vat = false;
+    s.outputs.points = false;
+    s.outputs.meshes = MeshesOutput::None;
+    s.cache.dir = Some(dir.join("cache").to_string_lossy().into_owned());
+    s
+}
+
+/// Writes `scene` as a scene file with a comment and returns its path.
+fn write_scene(dir: &Path, scene: &tessera_pipeline::Scene) -> PathBuf {
+    let path = dir.join("shot.toml");
+    let text = format!("# a tiny shot for the viewer's tests\n{}", toml::to_string(scene).unwrap());
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_pipeline_scene_loads_saves_and_exports_through_the_scene_api() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_scene(dir.path(), &tiny_scene(dir.path()));
+    let mut scene = Scene::open(&path).unwrap();
+    assert!(matches!(scene.source, SceneSource::Pipeline(_)));
+    assert!(scene.settings.effect("erosion").unwrap().enabled);
+    let mut events = Vec::new();
+    let start = Instant::now();
+    let shot = scene
+        .load_shot_with(&mut |p| {
+            events.push((p.stage, p.done, p.total, p.finished.as_ref().map(|r| r.status)));
+            ControlFlow::Continue(())
+        })
+        .unwrap();
+    eprintln!("tracked the tiny scene in {:.1} s", start.elapsed().as_secs_f64());
+    assert_eq!(shot.tracks.frame_count(), 3);
+    assert_eq!(shot.tracks.cell_count, shot.tessellation.len());
+    assert_eq!(shot.patch_of_cell.len(), shot.tessellation.len());
+    assert_eq!(shot.props.len(), 1, "the demo's pendulum");
+    // Every stage reported, the tracking computed, simulation and export not run.
+    let finished: Vec<(Stage, StageStatus)> =
+        events.iter().filter_map(|e| e.3.map(|s| (e.0, s))).collect();
+    assert_eq!(
+        finished,
+        vec![
+            (Stage::Capture, StageStatus::Computed),
+            (Stage::Cvt, StageStatus::Computed),
+            (Stage::Track, StageStatus::Computed),
+            (Stage::Simulate, StageStatus::Skipped),
+            (Stage::Export, StageStatus::Skipped),
+        ]
+    );
+    assert!(events.iter().any(|e| e.0 == Stage::Track && e.3.is_none() && e.1 < e.2));
+    // The second time, from the cache.
+    let again = scene.load_shot().unwrap();
+    assert_eq!(again.tracks, shot.tracks);
+
+    // Save: heat on, erosion faster; the file keeps its comment and other tables.
+    scene.settings.effect_mut("heat").unwrap().enabled = true;
+    if let Some(EffectSettings::Erosion(e)) =
+        scene.settings.effect_mut("erosion").map(|s| &mut s.settings)
+    {
+        e.speed = 0.35;
+    }
+    assert!(scene.save(&path).unwrap().is_empty());
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.starts_with("# a tiny shot for the viewer's tests\n"), "{text}");
+    let back = Scene::open(&path).unwrap();
+    let before = tiny_scene(dir.path());
+    let SceneSource::Pipeline(p) = &back.source else { panic!("not a pipeline scene") };
+    assert_eq!(
+        (&p.scene.input, &p.scene.cvt, &p.scene.outputs),
+        (&before.input, &before.cvt, &before.outputs)
+    );
+    assert_eq!(p.scene.props, before.props);
+    // The enabled effects, in the viewer's order, with their settings.
+    let enabled = |s: &Scene| -> Vec<EffectSettings> {
+        s.settings.effects.iter().filter(|e| e.enabled).map(|e| e.settings.clone()).collect()
+    };
+    assert_eq!(enabled(&back), enabled(&scene));
+    let names: Vec<&str> = back.settings.effects.iter().map(|e| e.settings.name()).collect();
+    assert_eq!(&names[..2], ["erosion", "heat"]);
+
+    // Export: the pipeline's simulation and export of those settings.
+    let report = back.export(&mut |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(report.stage(Stage::Track).unwrap().status, StageStatus::Cached);
+    assert_eq!(report.stage(Stage::Simulate).unwrap().status, StageStatus::Computed);
+    let glb = dir.path().join("out/demo.glb");
+    assert!(report.outputs.contains(&glb), "{:?}", report.outputs);
+    assert_eq!(&std::fs::read(&glb).unwrap()[..4], b"glTF");
+    assert!(report.released > 0, "erosion at 0.35 m/s from 0 s released nothing");
+
+    // A morph cannot go into a scene file: save and export say so, nothing is written.
+    let mut morph = back.clone();
+    morph.settings.effect_mut("morph").unwrap().enabled = true;
+    let err = morph.save(&path).unwrap_err().to_string();
+    assert!(err.contains("morph"), "{err}");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+}
+
+/// egui's wgpu side on the test adapter, as eframe would hand it to the app.
+fn render_state() -> Option<egui_wgpu::RenderState> {
+    let gpu = match GpuContext::new(&AdapterSettings { preference: AdapterPreference::PreferCpu }) {
+        Ok(gpu) => gpu,
+        Err(e) if no_gpu_allowed() => {
+            eprintln!(
+                "\n!!!!!!!! SKIPPED: no GPU adapter ({e}); TESSERA_ALLOW_NO_GPU=1 is set !!!!!!!!\n"
+            );
+            return None;
+        }
+        Err(e) => panic!(
+            "\n\n!!!!!!!! NO GPU ADAPTER: {e}\nThe viewer tests need one: install Mesa lavapipe \
+             (apt-get install mesa-vulkan-drivers libvulkan1), or set TESSERA_ALLOW_NO_GPU=1. !!!!!!!!\n"
+        ),
+    };
+    let config = egui_wgpu::WgpuConfiguration {
+        wgpu_setup: egui_wgpu::WgpuSetup::Existing(egui_wgpu::WgpuSetupExisting {
+            instance: gpu.instance.clone(),
+            adapter: gpu.adapter.clone(),
+            device: gpu.device.clone(),
+            queue: gpu.queue.clone(),
+        }),
+        ..Default::default()
+    };
+    let options = egui_wgpu::RendererOptions::PREDICTABLE;
+    Some(
+        pollster::block_on(egui_wgpu::RenderState::create(&config, &gpu.instance, None, options))
+            .unwrap(),
+    )
+}
+
+fn harness(rs: egui_wgpu::RenderState, app: ViewerApp) -> Harness<'static, ViewerApp> {
+    Harness::builder()
+        .with_size(egui::Vec2::new(900.0, 800.0))
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs.clone()))
+        .build_ui_state(move |ui, app: &mut ViewerApp| app.show(ui, Some(&rs)), app)
+}
+
+/// Steps the UI until the app is idle; returns the most progress events seen while busy.
+fn run_until_idle(harness: &mut Harness<'_, ViewerApp>, timeout: Duration) -> usize {
+    let start = Instant::now();
+    let mut events = 0;
+    harness.run_steps(1);
+    while harness.state().is_busy() {
+        assert!(start.elapsed() < timeout, "still busy after {timeout:?}");
+        let s = harness.state();
+        let seen = s.loading_status().or(s.export_status()).map_or(0, |j| j.events);
+        events = events.max(seen);
+        std::thread::sleep(Duration::from_millis(20));
+        harness.run_steps(1);
+    }
+    events
+}
+
+#[test]
+fn the_panel_opens_a_pipeline_scene_with_progress_saves_exports_and_cancels() {
+    use egui::accesskit::Role;
+    let Some(rs) = render_state() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_scene(dir.path(), &tiny_scene(dir.path()));
+    let options = ViewerOptions { autoplay: false, ..ViewerOptions::default() };
+    let mut harness = harness(rs, ViewerApp::new(ViewerScene::sample(100), options));
+    harness.run_steps(1);
+
+    // Open: the pipeline's events reach the app while it runs; the UI keeps drawing.
+    harness.state_mut().open_path(&path);
+    let events = run_until_idle(&mut harness, Duration::from_secs(300));
+    let app = harness.state();
+    assert!(!app.status_is_error(), "{}", app.status());
+    assert!(events > 0, "no progress event reached the app");
+    let job = app.last_job().unwrap();
+    let stages: Vec<Stage> = job.finished.iter().map(|r| r.stage).collect();
+    assert_eq!(stages, Stage::ALL.to_vec());
+    assert!(job.events >= 3 + 5, "{} events", job.events);
+    // The scene's settings drive the live simulation: its erosion is on.
+    let sim = app.simulation().unwrap();
+    assert!(sim.settings().effect("erosion").unwrap().enabled);
+    assert_eq!(sim.shot().tracks.frame_count(), 3);
+    assert_eq!(sim.shot().props.len(), 1);
+    let sim = harness.state_mut().simulation_mut().unwrap();
+    assert!(sim.wait(Duration::from_secs(60)), "{:?}", sim.error());
+
+    // Heat switched on in the panel, then "Save scene" writes it into the file.
+    harness.get_by_role_and_label(Role::CheckBox, "heat").click();
+    harness.run_steps(2);
+    harness.get_by_label("Save scene").click();
+    harness.run_steps(2);
+    assert!(!harness.state().status_is_error(), "{}", harness.state().status());
+    let saved = tessera_pipeline::Scene::read(&path).unwrap();
+    let kinds: Vec<&str> = saved
+        .effects
+        .iter()
+        .map(|e| match e {
+            EffectSection::Erosion(_) => "erosion",
+            EffectSection::Heat(_) => "heat",
+            _ => "other",
+        })
+        .collect();
+    assert_eq!(kinds, ["erosion", "heat"]);
+    assert_eq!(saved.outputs, tiny_scene(dir.path()).outputs);
+
+    // "Export (pipeline)": simulation and export of these settings, with progress.
+    harness.get_by_label("Export (pipeline)").click();
+    let events = run_until_idle(&mut harness, Duration::from_secs(300));
+    let app = harness.state();
+    assert!(!app.status_is_error(), "{}", app.status());
+    assert!(events > 0, "no export progress reached the app");
+    let report = app.last_export().unwrap();
+    assert!(report.outputs.iter().any(|f| f.ends_with("demo.glb") && f.exists()));
+    assert_eq!(report.stage(Stage::Simulate).unwrap().status, StageStatus::Computed);
+
+    // A bigger shot: "Cancel" stops it at the pipeline's next event, the panel says so, and
+    // the shot on screen stays the first one.
+    let other_dir = dir.path().join("bigger");
+    std::fs::create_dir_all(&other_dir).unwrap();
+    let mut other = tiny_scene(&other_dir);
+    other.input.as_mut().unwrap().frames = "1-40".into();
+    other.cvt.cells = 1500;
+    other.capture.points = 20_000;
+    let other_path = write_scene(&other_dir, &other);
+    harness.state_mut().open_path(&other_path);
+    harness.run_steps(1);
+    harness.get_by_label("Cancel").click();
+    run_until_idle(&mut harness, Duration::from_secs(300));
+    let app = harness.state();
+    assert!(app.status_is_error(), "{}", app.status());
+    assert!(app.status().contains("stopped during"), "{}", app.status());
+    assert_eq!(app.simulation().unwrap().shot().tracks.frame_count(), 3);
+}
+
+#[test]
+fn a_bad_pipeline_scene_shows_the_key_and_line_in_the_panel() {
+    let Some(rs) = render_state() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "[input]\nsource = \"builtin:runner\"\n\n[cvt]\ncels = 10\n").unwrap();
+    let mut harness =
+        harness(rs, ViewerApp::new(ViewerScene::sample(100), ViewerOptions::default()));
+    harness.run_steps(1);
+    harness.state_mut().open_path(&path);
+    run_until_idle(&mut harness, Duration::from_secs(30));
+    let app = harness.state();
+    assert!(app.status_is_error());
+    let status = app.status().to_owned();
+    assert!(status.contains(":5:") && status.contains("cvt.cels"), "{status}");
+    // It is on screen, and the fixed scene is still shown.
+    harness.get_by_label_contains("cvt.cels");
+    assert!(harness.state().simulation().is_none());
+}
