@@ -2,6 +2,10 @@
 //! with its effects and renders frames to PNG headlessly, through the viewer's renderer
 //! (on a CPU adapter, Mesa lavapipe, when there is one, so images match across machines).
 //!
+//! A pipeline scene file (`tessera run`'s, with `[input]`) renders its tracked performance:
+//! capture, CVT and tracking are run, or read from the scene's cache when they are there,
+//! then simulated with the scene's `[simulation]`, props and `[[effects]]`.
+//!
 //! Frame numbers count the timeline from 1 (frame 1 is the tracks' first instant; the
 //! timeline has one frame per `record_every` simulation steps).
 
@@ -19,8 +23,8 @@ use super::{Context, bad_input};
 /// Arguments of `tessera render`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// `builtin` (the built-in runner), a viewer scene file (.toml), a track file or a folder
-    /// holding one.
+    /// `builtin` (the built-in runner), a pipeline scene file (.toml with `[input]`), a
+    /// viewer scene file (.toml), a track file or a folder holding one.
     #[arg(default_value = "builtin")]
     pub scene: String,
     /// Timeline frames to render, counted from 1: `1-10`, `1-76x5`, `12`.
@@ -73,7 +77,14 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         .ok_or_else(|| bad_input(format!("--color {}: no such colour mode", args.color)))?;
     let pattern = FramePattern::parse(&args.out)?;
     let numbers = FrameSpec::parse(&args.frames)?;
-    let shot = scene.load_shot()?;
+    let quiet = ctx.quiet;
+    let shot = scene.load_shot_with(&mut |p| {
+        // The pipeline's stages, one line each as they end (a pipeline scene only).
+        if let (false, Some(r)) = (quiet, &p.finished) {
+            eprintln!("  {:<9} {} ({})", r.stage.name(), r.status.name(), r.detail);
+        }
+        std::ops::ControlFlow::Continue(())
+    })?;
     let total = frame_count(&shot, &scene.settings);
     if let Some(&bad) = numbers.iter().find(|&&n| n < 1 || n as usize > total) {
         return Err(bad_input(format!(

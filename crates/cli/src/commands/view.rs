@@ -1,5 +1,10 @@
 //! `tessera view [SCENE.toml | OUTPUT_DIR | RUN.tracks]`: opens the interactive viewer on a
 //! scene, simulating it live; with no argument, on the built-in runner.
+//!
+//! A pipeline scene file (`tessera run`'s, with `[input]`) opens at once and runs its capture,
+//! CVT and tracking in the background (cached: the second time it only reads them back),
+//! with the pipeline's progress in the scene panel; then its simulation and effect settings
+//! play live.
 
 use std::path::PathBuf;
 
@@ -13,8 +18,9 @@ use super::Context;
 /// Arguments of `tessera view`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A viewer scene file (.toml), a track file (its `NAME.template.ply` beside it), or a
-    /// folder holding a track file. Default: the built-in runner.
+    /// A pipeline scene file (.toml with `[input]`, as `tessera run` takes), a viewer scene
+    /// file (.toml), a track file (its `NAME.template.ply` beside it), or a folder holding a
+    /// track file (a pipeline's output folder). Default: the built-in runner.
     pub scene: Option<PathBuf>,
     /// Cells of the built-in runner (when no scene is given).
     #[arg(long, default_value_t = BuiltinSettings::default().cells)]
