@@ -174,7 +174,7 @@ fn harness(rs: egui_wgpu::RenderState, app: ViewerApp) -> Harness<'static, Viewe
         .build_ui_state(move |ui, app: &mut ViewerApp| app.show(ui, Some(&rs)), app)
 }
 
-/// Steps the UI until the app is idle; returns the most progress events seen while busy.
+/// Steps the UI until the app is idle; returns the progress events the job delivered.
 fn run_until_idle(harness: &mut Harness<'_, ViewerApp>, timeout: Duration) -> usize {
     let start = Instant::now();
     let mut events = 0;
@@ -187,7 +187,8 @@ fn run_until_idle(harness: &mut Harness<'_, ViewerApp>, timeout: Duration) -> us
         std::thread::sleep(Duration::from_millis(20));
         harness.run_steps(1);
     }
-    events
+    // A quick job may have finished before the loop looked: its final status counts too.
+    events.max(harness.state().last_job().map_or(0, |j| j.events))
 }
 
 #[test]
