@@ -9,17 +9,18 @@
 //! scene API needs none.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use common::render_state;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use tessera_effects::EffectSettings;
 use tessera_pipeline::scene::{EffectSection, ErosionSection, MeshesOutput};
 use tessera_pipeline::{Stage, StageStatus};
-use tessera_viewer::renderer::gpu::no_gpu_allowed;
-use tessera_viewer::renderer::{AdapterPreference, AdapterSettings, GpuContext};
 use tessera_viewer::scene::{Scene, SceneSource};
 use tessera_viewer::{ViewerApp, ViewerOptions, ViewerScene};
 
@@ -134,37 +135,6 @@ fn a_pipeline_scene_loads_saves_and_exports_through_the_scene_api() {
     let err = morph.save(&path).unwrap_err().to_string();
     assert!(err.contains("morph"), "{err}");
     assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
-}
-
-/// egui's wgpu side on the test adapter, as eframe would hand it to the app.
-fn render_state() -> Option<egui_wgpu::RenderState> {
-    let gpu = match GpuContext::new(&AdapterSettings { preference: AdapterPreference::PreferCpu }) {
-        Ok(gpu) => gpu,
-        Err(e) if no_gpu_allowed() => {
-            eprintln!(
-                "\n!!!!!!!! SKIPPED: no GPU adapter ({e}); TESSERA_ALLOW_NO_GPU=1 is set !!!!!!!!\n"
-            );
-            return None;
-        }
-        Err(e) => panic!(
-            "\n\n!!!!!!!! NO GPU ADAPTER: {e}\nThe viewer tests need one: install Mesa lavapipe \
-             (apt-get install mesa-vulkan-drivers libvulkan1), or set TESSERA_ALLOW_NO_GPU=1. !!!!!!!!\n"
-        ),
-    };
-    let config = egui_wgpu::WgpuConfiguration {
-        wgpu_setup: egui_wgpu::WgpuSetup::Existing(egui_wgpu::WgpuSetupExisting {
-            instance: gpu.instance.clone(),
-            adapter: gpu.adapter.clone(),
-            device: gpu.device.clone(),
-            queue: gpu.queue.clone(),
-        }),
-        ..Default::default()
-    };
-    let options = egui_wgpu::RendererOptions::PREDICTABLE;
-    Some(
-        pollster::block_on(egui_wgpu::RenderState::create(&config, &gpu.instance, None, options))
-            .unwrap(),
-    )
 }
 
 fn harness(rs: egui_wgpu::RenderState, app: ViewerApp) -> Harness<'static, ViewerApp> {
