@@ -55,6 +55,8 @@ use tessera_track::{ObserveSettings, TemplateSettings, TrackSettings};
 
 use crate::PipelineError;
 
+mod inverse;
+
 /// A whole scene. Build one with [`Scene::parse`] (or [`Scene::read`]); the fields are public
 /// so that a program can change a setting before running it.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

@@ -28,15 +28,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, TryRecvError};
 
-use tessera_core::glam::Vec3;
-use tessera_effects::{
-    DistortionField, DistortionSpace, EffectSettings, GhostErosion, ReassemblyOrder, Region,
-    RegionFrame, Selection,
-};
-use tessera_pipeline::scene::{
-    DistortionSection, EffectSection, ErosionSection, GravityPullSection, HeatSection,
-    PersistenceSection, ReassemblySection, RegionSection, RuptureSection, SimulationSection,
-};
+use tessera_effects::EffectSettings;
+use tessera_pipeline::scene::{EffectSection, SimulationSection};
 use tessera_pipeline::{PipelineError, Scene as PipelineScene};
 pub use tessera_pipeline::{Progress, Stage, StageReport, TrackedShot};
 
@@ -139,7 +132,16 @@ pub fn apply_settings(
     }
     let mut sections = Vec::new();
     for slot in settings.effects.iter().filter(|e| e.enabled) {
-        let section = effect_section(&slot.settings)?;
+        let section = EffectSection::from_settings(&slot.settings).ok_or_else(|| {
+            let reason = match &slot.settings {
+                EffectSettings::Morph(_) => "the morph effect cannot be written to a pipeline \
+                     scene file (it needs a second tracked performance, which scene files do \
+                     not hold yet); switch it off to save or export"
+                    .to_owned(),
+                other => format!("the {} effect has no scene-file section", other.name()),
+            };
+            ViewerError::Scene { path: "(pipeline scene)".into(), reason }
+        })?;
         let probe = PipelineScene { effects: vec![section.clone()], ..PipelineScene::default() };
         match probe.effect_settings() {
             Ok(v) if v.first() == Some(&slot.settings) => {}
@@ -153,187 +155,6 @@ pub fn apply_settings(
     }
     scene.effects = sections;
     Ok(lost)
-}
-
-fn region_section(r: &Region) -> RegionSection {
-    let a = |v: Vec3| v.to_array();
-    match r {
-        Region::All => RegionSection::All,
-        Region::None => RegionSection::None,
-        Region::Box { min, max } => RegionSection::Box { min: a(*min), max: a(*max) },
-        Region::Sphere { center, radius } => {
-            RegionSection::Sphere { center: a(*center), radius: *radius }
-        }
-        Region::HalfSpace { point, normal } => {
-            RegionSection::HalfSpace { point: a(*point), normal: a(*normal) }
-        }
-        Region::Top { axis, fraction } => {
-            RegionSection::Top { axis: a(*axis), fraction: *fraction }
-        }
-        Region::Depth { min, max } => RegionSection::Depth { min: *min, max: *max },
-        Region::Boundary => RegionSection::Boundary,
-        Region::Cells(list) => RegionSection::Cells { list: list.clone() },
-        Region::Union(rs) => {
-            RegionSection::Union { regions: rs.iter().map(region_section).collect() }
-        }
-        Region::Intersection(rs) => {
-            RegionSection::Intersection { regions: rs.iter().map(region_section).collect() }
-        }
-        Region::Not(r) => RegionSection::Not { region: Box::new(region_section(r)) },
-    }
-}
-
-/// A selection as a scene file's `cells` and `cells_at_time`.
-fn cells_of(s: &Selection) -> (RegionSection, Option<f64>) {
-    let at = match s.frame {
-        RegionFrame::Rest => None,
-        RegionFrame::AcquiredAt(t) => Some(t),
-    };
-    (region_section(&s.region), at)
-}
-
-/// The scene-file section of one effect's settings.
-fn effect_section(e: &EffectSettings) -> Result<EffectSection, ViewerError> {
-    let v = |x: Vec3| x.to_array();
-    Ok(match e {
-        EffectSettings::Erosion(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            EffectSection::Erosion(ErosionSection {
-                start_time: s.start_time,
-                speed: s.speed,
-                reverse: s.reverse,
-                jitter: s.jitter,
-                seed: s.seed,
-                cells,
-                cells_at_time,
-            })
-        }
-        EffectSettings::Rupture(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            EffectSection::Rupture(RuptureSection {
-                // The file's 0 means "off".
-                recall_threshold: s.recall_threshold.unwrap_or(0.0),
-                contact_threshold: s.contact_threshold.unwrap_or(0.0),
-                start_time: s.start_time,
-                glue: s.glue.enabled,
-                cells,
-                cells_at_time,
-            })
-        }
-        EffectSettings::Heat(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            EffectSection::Heat(HeatSection {
-                source: region_section(&s.source.region),
-                source_temperature: s.source_temperature,
-                hold_source: s.hold_source,
-                threshold: s.threshold,
-                diffusivity: s.diffusivity,
-                start_time: s.start_time,
-                cells,
-                cells_at_time,
-            })
-        }
-        EffectSettings::GravityPull(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            EffectSection::GravityPull(GravityPullSection {
-                start_time: s.start_time,
-                duration: s.duration,
-                final_scale: s.final_scale,
-                cells,
-                cells_at_time,
-            })
-        }
-        EffectSettings::Persistence(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            EffectSection::Persistence(PersistenceSection {
-                start_time: s.start_time,
-                interval: s.interval,
-                end_time: s.end_time,
-                lifetime: s.lifetime,
-                deceleration: s.deceleration,
-                erosion_start: s.erosion_start,
-                erosion: match s.erosion {
-                    GhostErosion::Vanish => "vanish".into(),
-                    GhostErosion::Fall => "fall".into(),
-                },
-                max_copies: s.max_copies,
-                cells,
-                cells_at_time,
-            })
-        }
-        EffectSettings::Distortion(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            let mut d = DistortionSection {
-                space: match s.space {
-                    DistortionSpace::Rest => "rest".into(),
-                    DistortionSpace::World => "world".into(),
-                },
-                strength: s.strength,
-                start_time: s.start_time,
-                ramp: s.ramp,
-                cells,
-                cells_at_time,
-                ..DistortionSection::default()
-            };
-            match s.field {
-                DistortionField::Twist { origin, axis, rate } => {
-                    d.field = "twist".into();
-                    d.origin = v(origin);
-                    d.axis = v(axis);
-                    d.rate = rate;
-                }
-                DistortionField::Wave { direction, amplitude, wavelength, speed } => {
-                    d.field = "wave".into();
-                    d.direction = v(direction);
-                    d.amplitude = v(amplitude);
-                    d.wavelength = wavelength;
-                    d.wave_speed = speed;
-                }
-                DistortionField::Inflate { center, factor } => {
-                    d.field = "inflate".into();
-                    d.origin = v(center);
-                    d.factor = factor;
-                }
-            }
-            EffectSection::Distortion(d)
-        }
-        EffectSettings::Reassembly(s) => {
-            let (cells, cells_at_time) = cells_of(&s.cells);
-            EffectSection::Reassembly(ReassemblySection {
-                start_time: s.start_time,
-                spread: s.spread,
-                ramp: s.ramp,
-                initial_scale: s.initial_scale,
-                pass_through: s.pass_through,
-                order: match s.order {
-                    ReassemblyOrder::InsideOut => "inside_out",
-                    ReassemblyOrder::OutsideIn => "outside_in",
-                    ReassemblyOrder::LastReleasedFirst => "last_released_first",
-                    ReassemblyOrder::FirstReleasedFirst => "first_released_first",
-                    ReassemblyOrder::Nearest => "nearest",
-                }
-                .into(),
-                cells,
-                cells_at_time,
-            })
-        }
-        EffectSettings::Morph(_) => {
-            return Err(ViewerError::Scene {
-                path: "(pipeline scene)".into(),
-                reason: "the morph effect cannot be written to a pipeline scene file (it needs \
-                         a second tracked performance, which scene files do not hold yet); \
-                         switch it off to save or export"
-                    .into(),
-            });
-        }
-        #[allow(unreachable_patterns)]
-        other => {
-            return Err(ViewerError::Scene {
-                path: "(pipeline scene)".into(),
-                reason: format!("the {} effect has no scene-file section", other.name()),
-            });
-        }
-    })
 }
 
 /// `x` as the shortest decimal that gives the same `f32`, when `x` holds an `f32` exactly
@@ -800,6 +621,8 @@ impl<T> PipelineJob<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tessera_core::glam::Vec3;
+    use tessera_effects::{Region, Selection};
 
     #[test]
     fn pipeline_scenes_are_told_apart_from_viewer_scenes() {
