@@ -117,9 +117,14 @@ pub struct SimSettings {
     /// evenly spread subset (farthest-point sampling), its hull scaled toward the full hull's
     /// volume (never so much that it leaves the gap of [`SimSettings::shrink`]). Mass and
     /// inertia always come from the polyhedron. Contact tests scan the vertices, so a simpler
-    /// hull is cheaper: 12 made a pile of 5000 synthetic cells (24 vertices each) about 35%
-    /// cheaper in CPU time, but the polyhedra drawn then sink into what they rest on by up to
-    /// a fifth of a cell. The clipped boundary cells of a CVT have 40 to 75 vertices.
+    /// hull is cheaper. On a pile of 5000 synthetic cells (24 vertices each, 25 mm, after
+    /// 3 s) the drawn polyhedra overlap their neighbours by 3.6 mm median and 8.3 mm at the
+    /// 99th percentile with full hulls (contacts give under the pile's weight); with 20
+    /// vertices by 3.5 / 9.0 mm for a step about a fifth cheaper, with 12 by 5.1 / 12.0 mm for
+    /// a third cheaper. But a lone cell resting on the ground then shows the corners its
+    /// collider cut: with 20 of 24 vertices a 4 cm cell poked 5 mm into the ground, where the
+    /// full hull rests within 0.2 mm. The clipped boundary cells of a CVT have 40 to 75
+    /// vertices, many of them nearly coplanar.
     pub collider_vertices: usize,
     /// A cell whose volume is below this fraction of the mean cell volume is degenerate and
     /// skipped with a warning (default 1e-6).
