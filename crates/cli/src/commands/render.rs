@@ -77,14 +77,24 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         .ok_or_else(|| bad_input(format!("--color {}: no such colour mode", args.color)))?;
     let pattern = FramePattern::parse(&args.out)?;
     let numbers = FrameSpec::parse(&args.frames)?;
-    let quiet = ctx.quiet;
+    // A pipeline scene's capture, CVT and tracking: a progress bar per stage, as `tessera run`;
+    // in a log (stderr not a terminal, where bars do not draw) a line as each stage ends.
+    let mut bars = crate::progress::StageBars::new(ctx);
+    let log = !ctx.quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr());
     let shot = scene.load_shot_with(&mut |p| {
-        // The pipeline's stages, one line each as they end (a pipeline scene only).
-        if let (false, Some(r)) = (quiet, &p.finished) {
-            eprintln!("  {:<9} {} ({})", r.stage.name(), r.status.name(), r.detail);
+        bars.show(p);
+        if let (true, Some(r)) = (log, &p.finished) {
+            eprintln!(
+                "  {:<9} {} in {:.1} s ({})",
+                r.stage.name(),
+                r.status.name(),
+                r.seconds,
+                r.detail
+            );
         }
         std::ops::ControlFlow::Continue(())
     })?;
+    drop(bars);
     let total = frame_count(&shot, &scene.settings);
     if let Some(&bad) = numbers.iter().find(|&&n| n < 1 || n as usize > total) {
         return Err(bad_input(format!(
