@@ -12,26 +12,13 @@ use tessera_effects::bench::{self, BenchSettings};
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`
-/// (fields 14 and 15, in clock ticks of 1/100 s); 0 where there is no such file.
-fn process_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
-    // The command name may hold spaces: the fields after it start after the last ')'.
-    let Some(rest) = stat.rsplit(')').next() else { return 0.0 };
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let smoke = std::env::var_os("TESSERA_BENCH_SMOKE").is_some_and(|v| v != "0");
     let mut settings = if smoke { BenchSettings::smoke() } else { BenchSettings::default() };
     if let Some(k) = std::env::var("TESSERA_BENCH_THREADS").ok().and_then(|v| v.parse().ok()) {
         settings.sim.threads = k;
     }
-    if std::path::Path::new("/proc/self/stat").exists() {
-        settings.cpu_clock = Some(process_cpu_seconds);
-    }
+    settings.cpu_clock = tessera_io::bench::cpu_clock();
     println!(
         "tessera-effects benchmark (synthetic runner, {} cells, {} s{})",
         settings.cells,

@@ -118,3 +118,44 @@ pub fn ply_benchmark(points: usize, runs: usize, dir: &Path) -> Result<PlyBenchF
         write_ascii,
     })
 }
+
+/// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`
+/// (its 14th and 15th fields, in the kernel's USER_HZ ticks of 1/100 s); `None` where there
+/// is no such file (not Linux). On a shared machine this is disturbed much less by other
+/// processes than wall time, so the benchmarks print it beside their wall times.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    parse_cpu_seconds(&stat)
+}
+
+/// [`process_cpu_seconds`] as the clock the simulation and effects benchmarks take
+/// (`BenchSettings::cpu_clock`), or `None` where this system does not give it.
+pub fn cpu_clock() -> Option<fn() -> f64> {
+    process_cpu_seconds().map(|_| (|| process_cpu_seconds().unwrap_or(0.0)) as fn() -> f64)
+}
+
+/// utime + stime of a `/proc/PID/stat` line, seconds.
+fn parse_cpu_seconds(stat: &str) -> Option<f64> {
+    // The command name may hold spaces and parentheses: the fields after it start after the
+    // last ')'; utime and stime are then the 12th and 13th.
+    let rest = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+#[cfg(test)]
+mod cpu_tests {
+    use super::*;
+
+    #[test]
+    fn stat_lines_give_utime_plus_stime() {
+        let line = "1234 (a (weird) name) R 1 2 3 4 5 6 7 8 9 10 250 50 0 0 20 0 4 0 100";
+        assert_eq!(parse_cpu_seconds(line), Some(3.0));
+        assert_eq!(parse_cpu_seconds("garbage"), None);
+        assert_eq!(parse_cpu_seconds("1 (x) R 1 2"), None);
+        if std::path::Path::new("/proc/self/stat").exists() {
+            assert!(process_cpu_seconds().is_some_and(|s| s >= 0.0));
+        }
+    }
+}

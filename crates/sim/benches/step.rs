@@ -6,22 +6,11 @@
 //! once, to check that the benchmark still works (CI).
 
 use tessera_sim::bench::{self, BenchSettings};
+use tessera_sim::synthetic::{self, RunnerSettings};
 
 /// The allocator of the `tessera` binary (see its main.rs), so the figures match it.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-use tessera_sim::synthetic::{self, RunnerSettings};
-
-/// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`
-/// (fields 14 and 15, in clock ticks of 1/100 s); 0 where there is no such file.
-fn process_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
-    // The command name may hold spaces: the fields after it start after the last ')'.
-    let Some(rest) = stat.rsplit(')').next() else { return 0.0 };
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let smoke = std::env::var_os("TESSERA_BENCH_SMOKE").is_some_and(|v| v != "0");
@@ -34,9 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     {
         settings.sim.collider_vertices = k;
     }
-    if std::path::Path::new("/proc/self/stat").exists() {
-        settings.cpu_clock = Some(process_cpu_seconds);
-    }
+    settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if smoke { 200 } else { 5000 };
     let (tess, tracks) = synthetic::runner(&RunnerSettings { cells, ..Default::default() });
     println!(

@@ -38,19 +38,6 @@ use tessera_viewer::renderer::{
     GpuContext, OffscreenTarget, RenderSettings, Renderer, body_colors,
 };
 
-/// CPU time of this process (every thread, lavapipe's included), seconds, on Linux: a
-/// figure that other processes on a busy machine disturb much less than wall time.
-fn process_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // The fields after the command name (which may hold spaces); utime and stime are the
-    // 14th and 15th fields of the line, the 12th and 13th after the name.
-    let rest = stat.rsplit_once(')')?.1;
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    // The kernel reports them in USER_HZ, which is 100 on Linux.
-    Some(ticks / 100.0)
-}
-
 /// CPU seconds of each thread of this process by name (`comm`), on Linux: which threads
 /// (lavapipe's, the simulation worker's, rayon's) take the cores.
 fn thread_cpu_seconds() -> Vec<(String, f64)> {
@@ -226,7 +213,7 @@ fn run(
         let mut cpu_start = None;
         for f in 0..warm + frames {
             if f == warm {
-                cpu_start = process_cpu_seconds();
+                cpu_start = tessera_io::bench::process_cpu_seconds();
             }
             // New poses every frame, as a running simulation would stream them.
             let t = f as f32 / 60.0;
@@ -250,7 +237,7 @@ fn run(
                 times.push(start.elapsed().as_secs_f64() * 1000.0);
             }
         }
-        let cpu = match (cpu_start, process_cpu_seconds()) {
+        let cpu = match (cpu_start, tessera_io::bench::process_cpu_seconds()) {
             (Some(a), Some(b)) => format!("{:.1}", (b - a) * 1000.0 / frames as f64),
             _ => "-".to_owned(),
         };
@@ -307,7 +294,7 @@ fn run_live(
     let idle = std::env::var("TESSERA_BENCH_LIVE_IDLE").is_ok_and(|v| v == "1");
     let unpaced = std::env::var("TESSERA_BENCH_LIVE_UNPACED").is_ok_and(|v| v == "1");
     let begin = Instant::now();
-    let cpu_start = process_cpu_seconds();
+    let cpu_start = tessera_io::bench::process_cpu_seconds();
     let threads_start = thread_cpu_seconds();
     while begin.elapsed().as_secs_f64() < seconds {
         let t0 = Instant::now();
@@ -387,7 +374,7 @@ fn run_live(
             others.push(ms);
         }
     }
-    let cpu = match (cpu_start, process_cpu_seconds()) {
+    let cpu = match (cpu_start, tessera_io::bench::process_cpu_seconds()) {
         (Some(a), Some(b)) => format!("{:.1}", (b - a) * 1000.0 / times.len().max(1) as f64),
         _ => "-".to_owned(),
     };

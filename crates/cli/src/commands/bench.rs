@@ -115,24 +115,12 @@ fn effects(ctx: &Context, args: &EffectsArgs) -> Result<()> {
         tessera_effects::bench::BenchSettings { cells: args.cells, ..Default::default() }
     };
     settings.sim.threads = args.threads;
-    if std::path::Path::new("/proc/self/stat").exists() {
-        settings.cpu_clock = Some(process_cpu_seconds);
-    }
+    settings.cpu_clock = tessera_io::bench::cpu_clock();
     let table = tessera_effects::bench::run(&settings).context("running the effects benchmark")?;
     if !ctx.quiet {
         println!("{table}");
     }
     Ok(())
-}
-
-/// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`
-/// (fields 14 and 15, in ticks of 1/100 s); 0 where there is no such file.
-fn process_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
-    let Some(rest) = stat.rsplit(')').next() else { return 0.0 };
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
 }
 
 fn sim(ctx: &Context, args: &SimArgs) -> Result<()> {
@@ -143,9 +131,7 @@ fn sim(ctx: &Context, args: &SimArgs) -> Result<()> {
     }
     settings.sim.threads = args.threads;
     settings.sim.collider_vertices = args.collider_vertices;
-    if std::path::Path::new("/proc/self/stat").exists() {
-        settings.cpu_clock = Some(process_cpu_seconds);
-    }
+    settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if args.smoke { 200 } else { args.cells };
 
     // The runner at frame 1 (time 0), tessellated, and its cells carried by the actor's motion.
