@@ -123,6 +123,10 @@ pub struct BenchFigures {
     /// Cells above 5 cm from the ground at the end of the released run (still falling or on
     /// the pile's top).
     pub released_airborne: usize,
+    /// How deep the colliders of touching cells overlap at the end of the released run,
+    /// millimetres: median, 99th percentile and deepest over the touching pairs (the pile's
+    /// quality, to weigh against its speed).
+    pub released_overlap_mm: [f32; 3],
 }
 
 /// Props for the attached scene, placed from the performer's path in the tracks: a pendulum
@@ -246,6 +250,12 @@ pub fn run(
     let mut world = SimWorld::new(tessellation, tracks, &settings.sim)?;
     world.controls_mut().attached.fill(false);
     let released = timed_steps(&mut world, settings.released_steps, settings.cpu_clock)?;
+    let mut overlaps = world.cell_overlaps();
+    overlaps.sort_by(f32::total_cmp);
+    let at = |q: f64| {
+        overlaps.get(((overlaps.len().max(1) - 1) as f64 * q).round() as usize).map_or(0.0, |&d| d)
+    };
+    let released_overlap_mm = [at(0.5) * 1e3, at(0.99) * 1e3, at(1.0) * 1e3];
     let ground = settings.sim.ground_height;
     let airborne = world
         .bodies()
@@ -269,6 +279,7 @@ pub fn run(
         released_split: median_split(&released.splits),
         released_cpu_ms: released.cpu_ms,
         released_airborne: airborne.count(),
+        released_overlap_mm,
     })
 }
 
@@ -307,6 +318,12 @@ impl std::fmt::Display for BenchFigures {
                 split.touching
             )?;
         }
-        write!(f, "released cells still above 5 cm at the end: {}", self.released_airborne)
+        let [median, p99, max] = self.released_overlap_mm;
+        write!(
+            f,
+            "released cells still above 5 cm at the end: {}; touching colliders overlap by \
+             {median:.2} mm median, {p99:.2} mm p99, {max:.2} mm at most",
+            self.released_airborne
+        )
     }
 }

@@ -102,6 +102,7 @@
 pub mod acquire;
 pub mod bench;
 mod cells;
+mod contact;
 pub mod error;
 pub mod props;
 pub mod recall;

@@ -19,6 +19,7 @@ use tessera_core::{CellState, CellTracks, RigidPose, Tessellation};
 
 use crate::acquire::{AcquiredMotion, Sample};
 use crate::cells::{CellShape, build_cells};
+use crate::contact::CellDispatcher;
 use crate::recall::{Gains, Recall, recall, rotation_between};
 use crate::{Prop, PropMotion, PropShape, SimError, SimSettings, SimWarning};
 
@@ -279,6 +280,9 @@ impl SimWorld {
             p.normalized_max_corrective_velocity = v / length_unit;
         }
         physics.physics_pipeline.set_thread_pool(Some(pool.clone()));
+        physics
+            .narrow_phase
+            .set_query_dispatcher(CellDispatcher::new(settings.contact_reuse_degrees));
 
         if let Some(m) = settings.ground {
             // A half-space, not a big box: contacts of 2 cm cells against the faces of a
@@ -898,6 +902,31 @@ impl SimWorld {
             torque: shape.world_inertia(q) * angular.accel,
         };
         (target, Some(update))
+    }
+
+    /// How deep the colliders of touching cells overlap, metres, one figure per pair (0 for a
+    /// pair only in predictive contact), measured afresh with parry at the current poses.
+    pub(crate) fn cell_overlaps(&self) -> Vec<f32> {
+        let colliders = &self.physics.colliders;
+        let is_body = |h| colliders.get(h).is_some_and(|co| co.user_data != NOT_A_BODY);
+        self.physics
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact() && is_body(p.collider1) && is_body(p.collider2))
+            .filter_map(|p| {
+                let (a, b) = (colliders.get(p.collider1)?, colliders.get(p.collider2)?);
+                let contact = rapier3d::parry::query::contact(
+                    a.position(),
+                    a.shape(),
+                    b.position(),
+                    b.shape(),
+                    0.0,
+                )
+                .ok()
+                .flatten();
+                Some(contact.map_or(0.0, |c| (-c.dist).max(0.0)))
+            })
+            .collect()
     }
 
     /// Copies rapier's state into the read-out arrays and sums contact forces; returns the
