@@ -24,8 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     {
         settings.sim.collider_vertices = k;
     }
-    if let Some(d) =
-        std::env::var("TESSERA_BENCH_CONTACT_REUSE").ok().and_then(|v| v.parse().ok())
+    if let Some(d) = std::env::var("TESSERA_BENCH_CONTACT_REUSE").ok().and_then(|v| v.parse().ok())
     {
         settings.sim.contact_reuse_degrees = d;
     }

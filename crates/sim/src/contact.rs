@@ -153,13 +153,17 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CellDispatc
             _ => None,
         };
         match gap.filter(|&g| g > prediction) {
-            Some(gap) => {
-                let now = Apart { pos12: *pos12, gap, radius2: radius(g2) };
-                match workspace.as_mut().and_then(|w| w.0.downcast_mut::<Apart>()) {
-                    Some(kept) => *kept = now,
-                    None => *workspace = Some(ContactManifoldsWorkspace(Box::new(now))),
+            Some(gap) => match workspace.as_mut().and_then(|w| w.0.downcast_mut::<Apart>()) {
+                // The shapes are the same (rapier drops the workspace when one changes).
+                Some(kept) => {
+                    kept.pos12 = *pos12;
+                    kept.gap = gap;
                 }
-            }
+                None => {
+                    let now = Apart { pos12: *pos12, gap, radius2: radius(g2) };
+                    *workspace = Some(ContactManifoldsWorkspace(Box::new(now)));
+                }
+            },
             None => *workspace = None,
         }
         Ok(())
