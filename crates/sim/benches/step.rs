@@ -2,8 +2,7 @@
 //!
 //! `cargo bench -p tessera-sim --bench step` runs the full workload (release build, 2 threads;
 //! `TESSERA_BENCH_THREADS=k` changes the count, `TESSERA_BENCH_COLLIDER_VERTICES=k` the
-//! colliders' vertex limit, 0 for the full hulls; `TESSERA_BENCH_CONTACT_REUSE=d` the angle
-//! in degrees under which touching cells keep their contacts, 1 for parry's own). `TESSERA_BENCH_SMOKE=1` runs a tiny version
+//! colliders' vertex limit, 0 for the full hulls). `TESSERA_BENCH_SMOKE=1` runs a tiny version
 //! once, to check that the benchmark still works (CI).
 
 use tessera_sim::bench::{self, BenchSettings};
@@ -23,10 +22,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::env::var("TESSERA_BENCH_COLLIDER_VERTICES").ok().and_then(|v| v.parse().ok())
     {
         settings.sim.collider_vertices = k;
-    }
-    if let Some(d) = std::env::var("TESSERA_BENCH_CONTACT_REUSE").ok().and_then(|v| v.parse().ok())
-    {
-        settings.sim.contact_reuse_degrees = d;
     }
     settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if smoke { 200 } else { 5000 };

@@ -68,13 +68,6 @@
 //! same recording bit for bit with 1, 2 or 3 threads (`tests/determinism.rs`, a busy scene with
 //! props, releases and a pile).
 //!
-//! Contacts: cell-cell pairs go through the world's own query dispatcher. A pair found apart
-//! is not tested again while its measured gap provably holds (rapier only knows that it is
-//! beyond the prediction distance, 0.05 mm for 2.5 cm cells), and a touching pair keeps its
-//! contacts, depths refreshed, while it turns by less than
-//! [`SimSettings::contact_reuse_degrees`] (parry's own bound is 1 degree). Together they made
-//! the 5000-cell pile's step about a tenth cheaper with the same overlaps.
-//!
 //! Allocation: rapier allocates small vectors per contact pair and step from both threads,
 //! which with glibc's allocator cost a 5000-cell pile a fifth of its step in lock waits. The
 //! `tessera` binary and the benchmarks use mimalloc; an embedder's binary simulating piles
@@ -109,7 +102,6 @@
 pub mod acquire;
 pub mod bench;
 mod cells;
-mod contact;
 pub mod error;
 pub mod props;
 pub mod recall;

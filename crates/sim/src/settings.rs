@@ -126,16 +126,6 @@ pub struct SimSettings {
     /// full hull rests within 0.2 mm. The clipped boundary cells of a CVT have 40 to 75
     /// vertices, many of them nearly coplanar.
     pub collider_vertices: usize,
-    /// How far, in degrees, a pair of touching cells may turn relative to each other before
-    /// their contacts are computed afresh (default 2, at least 1); until then they are kept and
-    /// only their depths refreshed. parry keeps them for 1 degree, which protects smooth
-    /// rolling; polyhedral cells do not roll smoothly. On the benchmark's pile of 5000 cells,
-    /// 2 degrees made a step about a tenth cheaper with the colliders overlapping as deeply
-    /// (1.6 mm median, 6.9 mm at the 99th percentile, against 1.8 and 7.1 at 1 degree); at
-    /// 3 degrees, dense boundary-like cells pressed under a pile sank below the ground with
-    /// fast overlap correction, and at 5 degrees released cells kept jittering on the ground
-    /// (`tests/dense_hulls.rs`, `tests/energy.rs`), so larger values are not advised.
-    pub contact_reuse_degrees: f32,
     /// A cell whose volume is below this fraction of the mean cell volume is degenerate and
     /// skipped with a warning (default 1e-6).
     pub degenerate_volume: f64,
@@ -185,7 +175,6 @@ impl Default for SimSettings {
             density: 1000.0,
             shrink: 0.95,
             collider_vertices: 0,
-            contact_reuse_degrees: 2.0,
             degenerate_volume: 1e-6,
             recall: RecallSettings::default(),
             collisions: CollisionSettings::default(),
@@ -279,12 +268,6 @@ impl SimSettings {
             check(v.is_finite() && v > 0.0, "max_correction_speed", v, "positive")?;
         }
         check(self.ccd_substeps <= 64, "ccd_substeps", self.ccd_substeps, "0 to 64")?;
-        check(
-            (0.0..=10.0).contains(&self.contact_reuse_degrees),
-            "contact_reuse_degrees",
-            self.contact_reuse_degrees,
-            "0 to 10 (below 1 counts as 1)",
-        )?;
         Ok(())
     }
 

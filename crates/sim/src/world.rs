@@ -19,7 +19,6 @@ use tessera_core::{CellState, CellTracks, RigidPose, Tessellation};
 
 use crate::acquire::{AcquiredMotion, Sample};
 use crate::cells::{CellShape, build_cells};
-use crate::contact::CellDispatcher;
 use crate::recall::{Gains, Recall, recall, rotation_between};
 use crate::{Prop, PropMotion, PropShape, SimError, SimSettings, SimWarning};
 
@@ -280,9 +279,6 @@ impl SimWorld {
             p.normalized_max_corrective_velocity = v / length_unit;
         }
         physics.physics_pipeline.set_thread_pool(Some(pool.clone()));
-        physics
-            .narrow_phase
-            .set_query_dispatcher(CellDispatcher::new(settings.contact_reuse_degrees));
 
         if let Some(m) = settings.ground {
             // A half-space, not a big box: contacts of 2 cm cells against the faces of a

@@ -126,7 +126,7 @@ pub fn apply_settings(
     if back != *s {
         lost.push(
             "simulation: settings without a scene-file key (ground restitution, speed limits, \
-             CCD, sleeping, contact reuse) keep the file's defaults"
+             CCD, sleeping) keep the file's defaults"
                 .to_owned(),
         );
     }

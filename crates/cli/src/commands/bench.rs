@@ -10,7 +10,6 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use tessera_capture::{ActorSettings, AnimatedSource, CaptureSettings, Motion, ProceduralActor};
 use tessera_core::TriMesh;
-use tessera_sim::SimSettings;
 use tessera_sim::bench::BenchSettings;
 
 use super::Context;
@@ -93,10 +92,6 @@ pub struct SimArgs {
     /// Most vertices of each cell's collider (0 = the whole polyhedron; fewer is faster).
     #[arg(long, default_value_t = 0)]
     pub collider_vertices: usize,
-    /// Degrees a touching pair of cells may turn before its contacts are computed afresh (1 =
-    /// parry's own bound; more is faster, see `SimSettings::contact_reuse_degrees`).
-    #[arg(long, default_value_t = SimSettings::default().contact_reuse_degrees)]
-    pub contact_reuse_degrees: f32,
     /// A tiny run (200 cells, a few steps) that only checks the benchmark works.
     #[arg(long)]
     pub smoke: bool,
@@ -136,7 +131,6 @@ fn sim(ctx: &Context, args: &SimArgs) -> Result<()> {
     }
     settings.sim.threads = args.threads;
     settings.sim.collider_vertices = args.collider_vertices;
-    settings.sim.contact_reuse_degrees = args.contact_reuse_degrees;
     settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if args.smoke { 200 } else { args.cells };
 
