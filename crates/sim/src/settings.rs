@@ -100,7 +100,14 @@ pub struct SimSettings {
     /// Simulation rate, steps per second (default 60).
     pub step_hz: f64,
     /// Solver substeps per step (rapier's `num_solver_iterations`, default 4). More substeps
-    /// give stiffer piles and joints; the cost of the contact solve grows with them.
+    /// give stiffer piles and joints; the cost of the contact solve grows with them, but a pile
+    /// can get cheaper: on the benchmark's 5000-cell pile, 8 substeps made the step 10 to 25%
+    /// cheaper than 4, with the colliders overlapping half as deep (1.1 mm median, 5.5 mm at
+    /// the 99th percentile, against 1.8 and 7.3), since shallower overlaps make fewer and
+    /// shorter EPA runs; 2 or 3 substeps made it slower. But the attached scene got 10 to 20%
+    /// dearer, and in the effects' pendulum scenes a released cell ended with its centre
+    /// 1.5 cm below the ground and rupture released a cell the ball had not reached, hence
+    /// not the default (`TESSERA_BENCH_SUBSTEPS=k` runs the benchmark with `k`).
     pub substeps: usize,
     /// Gravity, metres per second squared (default (0, -9.81, 0)).
     pub gravity: Vec3,
