@@ -80,14 +80,20 @@ impl StepStats {
         }
         let mut t = times.to_vec();
         t.sort_by(f64::total_cmp);
-        let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize];
+        let at = |q: f64| quantile(&t, q);
         StepStats {
             median: at(0.5),
             p90: at(0.9),
-            max: t[t.len() - 1],
+            max: at(1.0),
             mean: t.iter().sum::<f64>() / t.len() as f64,
         }
     }
+}
+
+/// The value at fraction `q` (0 to 1) of sorted `values`, the nearest rank (0 when empty).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let last = sorted.len().saturating_sub(1);
+    sorted.get((last as f64 * q).round() as usize).copied().unwrap_or(0.0)
 }
 
 /// What the benchmark measured.
@@ -250,12 +256,10 @@ pub fn run(
     let mut world = SimWorld::new(tessellation, tracks, &settings.sim)?;
     world.controls_mut().attached.fill(false);
     let released = timed_steps(&mut world, settings.released_steps, settings.cpu_clock)?;
-    let mut overlaps = world.cell_overlaps();
-    overlaps.sort_by(f32::total_cmp);
-    let at = |q: f64| {
-        overlaps.get(((overlaps.len().max(1) - 1) as f64 * q).round() as usize).map_or(0.0, |&d| d)
-    };
-    let released_overlap_mm = [at(0.5) * 1e3, at(0.99) * 1e3, at(1.0) * 1e3];
+    let mut overlaps: Vec<f64> = world.cell_overlaps().into_iter().map(f64::from).collect();
+    overlaps.sort_by(f64::total_cmp);
+    let mm = |q: f64| (quantile(&overlaps, q) * 1e3) as f32;
+    let released_overlap_mm = [mm(0.5), mm(0.99), mm(1.0)];
     let ground = settings.sim.ground_height;
     let airborne = world
         .bodies()
