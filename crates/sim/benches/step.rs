@@ -3,7 +3,8 @@
 //! `cargo bench -p tessera-sim --bench step` runs the full workload (release build, 2 threads;
 //! `TESSERA_BENCH_THREADS=k` changes the count, `TESSERA_BENCH_COLLIDER_VERTICES=k` the
 //! colliders' vertex limit, 0 for the full hulls; `TESSERA_BENCH_SUBSTEPS=k` the solver
-//! substeps). `TESSERA_BENCH_SMOKE=1` runs a tiny version
+//! substeps, `TESSERA_BENCH_CONTACT_REUSE=r` the contact reuse distance in cell sizes).
+//! `TESSERA_BENCH_SMOKE=1` runs a tiny version
 //! once, to check that the benchmark still works (CI).
 
 use tessera_sim::bench::{self, BenchSettings};
@@ -26,6 +27,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(k) = std::env::var("TESSERA_BENCH_SUBSTEPS").ok().and_then(|v| v.parse().ok()) {
         settings.sim.substeps = k;
+    }
+    if let Some(r) = std::env::var("TESSERA_BENCH_CONTACT_REUSE").ok().and_then(|v| v.parse().ok())
+    {
+        settings.sim.contact_reuse = r;
     }
     settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if smoke { 200 } else { 5000 };

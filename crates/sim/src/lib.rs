@@ -24,7 +24,9 @@
 //! Collision groups: attached cells never collide with each other; released cells collide
 //! with everything. Attached cells collide with props (so the pendulum hits the performer)
 //! but not with the ground (the capture already puts the feet there: collisions would turn
-//! tracking noise into recall forces); both are [`CollisionSettings`]. Copies collide with the
+//! tracking noise into recall forces); both are [`CollisionSettings`]. A released cell whose
+//! centroid went below the ground stops meeting attached cells until it is half a cell above
+//! it again: attached feet that do not feel the ground could otherwise hold it there. Copies collide with the
 //! ground, props and each other, not with template cells.
 //!
 //! # The recall
@@ -58,7 +60,9 @@
 //! [`SimSettings::max_correction_speed`]), and CCD is off except for projectiles, which get a
 //! soft-CCD
 //! prediction of their step length ([`SimSettings::ccd_substeps`] explains why). The ground is
-//! a half-space: a huge box lost precision against 2 cm cells.
+//! a half-space: a huge box lost precision against 2 cm cells. Touching cells keep their
+//! contacts until they have moved 0.15 cell sizes against each other
+//! ([`SimSettings::contact_reuse`]; rapier's default of 0.05 made a pile 30% dearer).
 //!
 //! The world owns a rayon pool of [`SimSettings::threads`] threads, used by rapier's step
 //! (its `parallel` feature) and by the per-cell recall. rapier 0.36 makes its parallel step

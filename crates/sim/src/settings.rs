@@ -101,8 +101,8 @@ pub struct SimSettings {
     pub step_hz: f64,
     /// Solver substeps per step (rapier's `num_solver_iterations`, default 4). More substeps
     /// give stiffer piles and joints; the cost of the contact solve grows with them, but a pile
-    /// can get cheaper: on the benchmark's 5000-cell pile, 8 substeps made the step 10 to 25%
-    /// cheaper than 4, with the colliders overlapping half as deep (1.1 mm median, 5.5 mm at
+    /// can get cheaper: on the benchmark's 5000-cell pile (with a contact reuse of 0.05), 8
+    /// substeps made the step 10 to 25% cheaper than 4, with the colliders overlapping half as deep (1.1 mm median, 5.5 mm at
     /// the 99th percentile, against 1.8 and 7.3), since shallower overlaps make fewer and
     /// shorter EPA runs; 2 or 3 substeps made it slower. But the attached scene got 10 to 20%
     /// dearer, and in the effects' pendulum scenes a released cell ended with its centre
@@ -166,6 +166,18 @@ pub struct SimSettings {
     /// the fixed colliders, fast attached limbs included, which tripled the step time of the
     /// 5000-cell benchmark.
     pub ccd_substeps: usize,
+    /// How far, as a fraction of [`SimSettings::length_unit`], two touching colliders may
+    /// move against each other before their contacts are computed again (rapier's
+    /// `normalized_contact_recycle_distance`; default 0.15, rapier's own is 0.05; 0 computes
+    /// every pair at every step). Between two computations a pair keeps its contact points
+    /// on both bodies and its normal, and the solver measures the separation at the current
+    /// poses; pairs without contact are recomputed once they may have closed the contact
+    /// prediction gap, so no new contact is missed. A pile is where this pays: on the
+    /// benchmark's 5000-cell pile, 0.15 made the step about 30% cheaper than 0.05 (52 against
+    /// 74 ms in one set, CPU 105 against 141 ms per step), with the colliders overlapping less
+    /// (0.4 mm median, 5.5 mm at the 99th percentile, against 1.8 and 7.2); 0.2 and beyond
+    /// failed `tests/energy.rs` (its released cells were still moving after a minute).
+    pub contact_reuse: f32,
     /// Whether released cells at rest may sleep (default true; sleeping bodies cost nothing).
     pub sleeping: bool,
     /// Whether cells feel gyroscopic forces when spinning (default true).
@@ -192,6 +204,7 @@ impl Default for SimSettings {
             max_speed: 100.0,
             max_correction_speed: None,
             ccd_substeps: 0,
+            contact_reuse: 0.15,
             sleeping: true,
             gyroscopic: true,
         }
@@ -275,6 +288,12 @@ impl SimSettings {
             check(v.is_finite() && v > 0.0, "max_correction_speed", v, "positive")?;
         }
         check(self.ccd_substeps <= 64, "ccd_substeps", self.ccd_substeps, "0 to 64")?;
+        check(
+            self.contact_reuse.is_finite() && (0.0..=1.0).contains(&self.contact_reuse),
+            "contact_reuse",
+            self.contact_reuse,
+            "0 to 1",
+        )?;
         Ok(())
     }
 

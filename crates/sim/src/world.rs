@@ -220,6 +220,8 @@ pub struct SimWorld {
     handles: Vec<Option<(RigidBodyHandle, ColliderHandle)>>,
     controls: BodyControls,
     applied: Vec<Applied>,
+    /// Per body: released and pressed into the ground (see [`SimWorld::update_sunk`]).
+    sunk: Vec<bool>,
     states: BodyStates,
     targets: Vec<TargetState>,
     props: Vec<PropBody>,
@@ -275,6 +277,10 @@ impl SimWorld {
         p.length_unit = length_unit;
         p.normalized_max_linear_velocity = settings.max_speed / length_unit;
         p.max_ccd_substeps = settings.ccd_substeps;
+        p.contact_recycling = settings.contact_reuse > 0.0;
+        if settings.contact_reuse > 0.0 {
+            p.normalized_contact_recycle_distance = settings.contact_reuse;
+        }
         if let Some(v) = settings.max_correction_speed {
             p.normalized_max_corrective_velocity = v / length_unit;
         }
@@ -312,6 +318,7 @@ impl SimWorld {
             handles: Vec::new(),
             controls: BodyControls::default(),
             applied: Vec::new(),
+            sunk: Vec::new(),
             states: BodyStates::default(),
             targets: Vec::new(),
             props: Vec::new(),
@@ -627,6 +634,7 @@ impl SimWorld {
         self.steps += 1;
         let stepped = std::time::Instant::now();
         let (pairs, touching) = self.read_back();
+        self.update_sunk();
         let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
         self.timings = StepReport {
             recall_ms: ms(start, recalled),
@@ -661,6 +669,13 @@ impl SimWorld {
         let s = &self.settings.collisions;
         let opt = |on: bool, g: Group| if on { g } else { Group::NONE };
         let attached = c.attached[b];
+        // A released cell pressed into the ground stops meeting attached cells (they do not
+        // feel the ground, and would hold it there) until the ground has pushed it back out.
+        let apart = if self.sunk.get(b).copied().unwrap_or(false) {
+            ATTACHED | COPY_ATTACHED
+        } else {
+            Group::NONE
+        };
         let (member, filter) = match (self.states.is_copy[b], attached) {
             (false, true) => (
                 ATTACHED,
@@ -693,7 +708,31 @@ impl SimWorld {
                     | opt(s.copies_vs_cells, ATTACHED | RELEASED),
             ),
         };
-        InteractionGroups::new(member, filter, InteractionTestMode::And)
+        InteractionGroups::new(member, filter & !apart, InteractionTestMode::And)
+    }
+
+    /// Marks released cells whose centroid went below the ground as sunk, and clears the mark
+    /// once the centroid is half a cell above it. Feet of a capture stand on the ground, and
+    /// attached cells, which do not collide with it, can press a released neighbour into it
+    /// and wedge it there, a centimetre deep, for seconds.
+    fn update_sunk(&mut self) {
+        if self.settings.ground.is_none() {
+            return;
+        }
+        let (ground, clear) = (self.settings.ground_height, 0.5 * self.length_unit);
+        for b in 0..self.handles.len() {
+            let Some((handle, _)) = self.handles[b] else { continue };
+            if self.controls.attached.get(b).copied().unwrap_or(true) {
+                self.sunk[b] = false;
+                continue;
+            }
+            let y = self.physics.bodies[handle].translation().y;
+            if y < ground {
+                self.sunk[b] = true;
+            } else if y > ground + clear {
+                self.sunk[b] = false;
+            }
+        }
     }
 
     fn push_body(
@@ -753,6 +792,7 @@ impl SimWorld {
             (handle, ch)
         });
         self.handles.push(handles);
+        self.sunk.push(false);
         self.applied.push(Applied {
             attached,
             recall_scale: 1.0,

@@ -92,6 +92,10 @@ pub struct SimArgs {
     /// Most vertices of each cell's collider (0 = the whole polyhedron; fewer is faster).
     #[arg(long, default_value_t = 0)]
     pub collider_vertices: usize,
+    /// How far touching cells may move against each other, in cell sizes, before their
+    /// contacts are computed again (0 = every step; more is faster on piles).
+    #[arg(long, default_value_t = tessera_sim::SimSettings::default().contact_reuse)]
+    pub contact_reuse: f32,
     /// A tiny run (200 cells, a few steps) that only checks the benchmark works.
     #[arg(long)]
     pub smoke: bool,
@@ -131,6 +135,7 @@ fn sim(ctx: &Context, args: &SimArgs) -> Result<()> {
     }
     settings.sim.threads = args.threads;
     settings.sim.collider_vertices = args.collider_vertices;
+    settings.sim.contact_reuse = args.contact_reuse;
     settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if args.smoke { 200 } else { args.cells };
 
