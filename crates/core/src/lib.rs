@@ -28,6 +28,7 @@ pub mod mesh;
 pub mod pose;
 pub mod recording;
 pub mod rng;
+pub mod settings;
 pub mod surface;
 pub mod tessellation;
 pub mod tracks;
