@@ -1,22 +1,58 @@
 //! A whole run without effects: build the world, step it over the tracks, record.
 
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, count_of};
 use tessera_core::{CellTracks, Tessellation};
 
 use crate::{Prop, Recorder, SimError, SimOutput, SimSettings, SimWorld};
 
 /// What a run covers and how often it records.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RunSettings {
-    /// Record one frame every this many steps (default 1: the output rate is the step rate).
+    /// Record one frame every this many steps, at least 1 (default 1: the output rate is the
+    /// step rate).
     pub record_every: u32,
-    /// Seconds to simulate past the last tracked frame (default 0). The acquired poses hold
-    /// the last frame, so released cells can finish falling.
+    /// Seconds to simulate past the last tracked frame, at least 0 (default 0). The acquired
+    /// poses hold the last frame, so released cells can finish falling.
     pub extra_time: f64,
 }
 
 impl Default for RunSettings {
     fn default() -> Self {
         RunSettings { record_every: 1, extra_time: 0.0 }
+    }
+}
+
+impl RunSettings {
+    /// Checks both fields.
+    ///
+    /// # Errors
+    /// [`SimError::BadSetting`] naming the bad field by its key (`record_every`,
+    /// `extra_time`).
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.record_every == 0 {
+            return Err(SimError::BadSetting {
+                name: "record_every",
+                value: self.record_every.to_string(),
+                expected: "at least 1",
+            });
+        }
+        if !(self.extra_time.is_finite() && self.extra_time >= 0.0) {
+            return Err(SimError::BadSetting {
+                name: "extra_time",
+                value: self.extra_time.to_string(),
+                expected: "seconds >= 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Walk for RunSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        count_of(v, "record_every", &mut self.record_every, 1..=10);
+        v.number("extra_time", &mut self.extra_time, 0.0..=5.0, "s");
     }
 }
 
@@ -31,13 +67,7 @@ pub fn simulate(
     run: &RunSettings,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<SimOutput, SimError> {
-    if run.record_every == 0 || !(run.extra_time.is_finite() && run.extra_time >= 0.0) {
-        return Err(SimError::BadSetting {
-            name: "record_every / extra_time",
-            value: format!("{} / {}", run.record_every, run.extra_time),
-            expected: "record_every >= 1 and extra_time >= 0",
-        });
-    }
+    run.validate()?;
     let mut world = SimWorld::new(tessellation, tracks, settings)?;
     for p in props {
         world.add_prop(p)?;

@@ -1,17 +1,29 @@
 //! Settings of the simulation: stepping, cells, recall, collisions, world.
+//!
+//! These types are the one description of every simulation setting: their serde form is the
+//! scene file's `[simulation]` table (an empty table is [`SimSettings::default`], an unknown
+//! key is an error), [`SimSettings::validate`] names a bad field by its key (dotted inside
+//! the nested tables: `recall.stiffness_hz`, `ground.friction`), and their [`Walk`] shows
+//! every key to a user interface, with the range its slider spans.
 
 use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, count_of, number_f32, optional_f32, table};
 
 use crate::SimError;
 
 /// Friction and restitution of a surface.
 ///
 /// Two touching surfaces combine their coefficients with rapier's default rule (the average).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The defaults are those of a cell ([`Material::default`]); the ground's are friction 0.8,
+/// restitution 0 ([`SimSettings::ground`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Material {
-    /// Coulomb friction coefficient, dimensionless (>= 0).
+    /// Coulomb friction coefficient, dimensionless, at least 0 (default 0.6).
     pub friction: f32,
-    /// Restitution (bounciness), 0 = no bounce, 1 = elastic.
+    /// Restitution (bounciness), dimensionless, at least 0: 0 = no bounce, 1 = elastic
+    /// (default 0).
     pub restitution: f32,
 }
 
@@ -29,6 +41,13 @@ impl Default for Material {
     }
 }
 
+impl Walk for Material {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        number_f32(v, "friction", &mut self.friction, 0.0..=2.0, "");
+        number_f32(v, "restitution", &mut self.restitution, 0.0..=1.0, "");
+    }
+}
+
 /// The kinematic recall: the damped spring that pulls every attached cell to its acquired
 /// pose.
 ///
@@ -36,12 +55,14 @@ impl Default for Material {
 /// `c = 2 zeta sqrt(k)`, the same for the rotation per unit of inertia. It is integrated
 /// implicitly (backward Euler on the end-of-step state), so it is stable at any stiffness and
 /// step; see the crate docs for the verified range.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RecallSettings {
-    /// Natural frequency `f` of the spring, hertz (default 10). `k = (2 pi f)^2`.
+    /// Natural frequency `f` of the spring, hertz, at least 0 (default 10). `k = (2 pi f)^2`.
     /// Verified stable from 0.5 Hz to 1000 Hz at 60 Hz stepping (see the crate docs).
     pub stiffness_hz: f64,
-    /// Damping ratio `zeta` (default 1, critical damping; 0 = undamped).
+    /// Damping ratio `zeta`, dimensionless, at least 0 (default 1, critical damping;
+    /// 0 = undamped).
     pub damping_ratio: f64,
     /// Whether the recall also feeds the acquired motion forward (default true): the cell is
     /// given the acquired velocity change of the step, so the spring only corrects errors and
@@ -67,9 +88,20 @@ impl Default for RecallSettings {
     }
 }
 
+impl Walk for RecallSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("stiffness_hz", &mut self.stiffness_hz, 0.5..=60.0, "Hz");
+        v.number("damping_ratio", &mut self.damping_ratio, 0.0..=2.0, "");
+        v.switch("feed_forward", &mut self.feed_forward);
+        v.switch("gravity_compensation", &mut self.gravity_compensation);
+        v.switch("rotation", &mut self.rotation);
+    }
+}
+
 /// Which bodies touch which. Cells still attached never collide with each other (they are
 /// neighbours in one solid); released cells collide with everything.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CollisionSettings {
     /// Whether attached cells touch the ground (default false). The acquired motion already
     /// puts the feet on the ground; letting attached feet collide would turn every small
@@ -94,13 +126,36 @@ impl Default for CollisionSettings {
     }
 }
 
+impl Walk for CollisionSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.switch("attached_vs_ground", &mut self.attached_vs_ground);
+        v.switch("attached_vs_props", &mut self.attached_vs_props);
+        v.switch("copies_vs_cells", &mut self.copies_vs_cells);
+    }
+}
+
 /// Everything that shapes a simulation run.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Its serde form is the scene file's `[simulation]` table; the optional settings read `"off"`
+/// (or `false`) as `None`, so `ground = "off"` removes the ground and `length_unit = 0.05`
+/// sets the length unit:
+///
+/// ```toml
+/// step_hz = 120.0
+/// gravity = [0.0, -9.81, 0.0]
+/// ground = { friction = 0.5, restitution = 0.0 }
+/// length_unit = "off"
+///
+/// [recall]
+/// stiffness_hz = 4.0
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimSettings {
-    /// Simulation rate, steps per second (default 60).
+    /// Simulation rate, steps per second, above 0 (default 60).
     pub step_hz: f64,
-    /// Solver substeps per step (rapier's `num_solver_iterations`, default 4). More substeps
-    /// give stiffer piles and joints; the cost of the contact solve grows with them, but a pile
+    /// Solver substeps per step, 1 to 64 (rapier's `num_solver_iterations`, default 4). More
+    /// substeps give stiffer piles and joints; the cost of the contact solve grows with them, but a pile
     /// can get cheaper: on the benchmark's 5000-cell pile (with a contact reuse of 0.05), 8
     /// substeps made the step 10 to 25% cheaper than 4, with the colliders overlapping half as deep (1.1 mm median, 5.5 mm at
     /// the 99th percentile, against 1.8 and 7.3), since shallower overlaps make fewer and
@@ -109,14 +164,16 @@ pub struct SimSettings {
     /// 1.5 cm below the ground and rupture released a cell the ball had not reached, hence
     /// not the default (`TESSERA_BENCH_SUBSTEPS=k` runs the benchmark with `k`).
     pub substeps: usize,
-    /// Gravity, metres per second squared (default (0, -9.81, 0)).
+    /// Gravity, metres per second squared (default `[0, -9.81, 0]`).
     pub gravity: Vec3,
-    /// Worker threads of the world's own rayon pool (default 0 = one per available core).
+    /// Worker threads of the world's own rayon pool, at most 1024 (default 0 = one per
+    /// available core).
     /// The result is the same bit for bit whatever the count.
     pub threads: usize,
     /// Density of the cells, kilograms per cubic metre (default 1000, about that of a body).
     pub density: f64,
-    /// Scale of each cell's collider toward its centroid (default 0.95; 1 = the polyhedron
+    /// Scale of each cell's collider toward its centroid, dimensionless, in (0, 1] (default
+    /// 0.95; 1 = the polyhedron
     /// itself). A small gap keeps released cells from starting in contact with neighbours.
     /// Mass and inertia always come from the full polyhedron.
     pub shrink: f64,
@@ -134,42 +191,47 @@ pub struct SimSettings {
     /// vertices, many of them nearly coplanar.
     pub collider_vertices: usize,
     /// A cell whose volume is below this fraction of the mean cell volume is degenerate and
-    /// skipped with a warning (default 1e-6).
+    /// skipped with a warning (dimensionless, default 1e-6).
     pub degenerate_volume: f64,
-    /// The kinematic recall.
+    /// The kinematic recall (`[recall]`; defaults in [`RecallSettings`]).
     pub recall: RecallSettings,
-    /// Which bodies collide.
+    /// Which bodies collide (`[collisions]`; defaults in [`CollisionSettings`]).
     pub collisions: CollisionSettings,
     /// Surface of the cells (default friction 0.6, restitution 0).
     pub cell_material: Material,
-    /// The ground plane at height [`SimSettings::ground_height`], or `None` for no ground
-    /// (default: friction 0.8, restitution 0).
+    /// The ground plane at height [`SimSettings::ground_height`], or `None` (written `"off"`)
+    /// for no ground (default: friction 0.8, restitution 0).
+    #[serde(with = "tessera_core::settings::off_or")]
     pub ground: Option<Material>,
     /// Height of the ground plane, metres (default 0).
     pub ground_height: f32,
-    /// rapier's length unit, metres (default `None`: the tessellation's mean cell size). Contact
+    /// rapier's length unit, metres, above 0 (default `None`, written `"off"`: the
+    /// tessellation's mean cell size). Contact
     /// margins and sleep thresholds scale with it; the default of rapier (1 m) makes them as
     /// large as a cell.
+    #[serde(with = "tessera_core::settings::off_or")]
     pub length_unit: Option<f32>,
-    /// Speed cap of any body, metres per second (default 100).
+    /// Speed cap of any body, metres per second, above 0 (default 100).
     pub max_speed: f32,
     /// Fastest speed at which contacts push overlapping bodies apart, metres per second
-    /// (default `None`: rapier's own, 3 length units per second, 0.15 m/s for 5 cm cells).
+    /// (above 0; default `None`, written `"off"`: rapier's own, 3 length units per second,
+    /// 0.15 m/s for 5 cm cells).
     /// That is slow under a pile: CVT cells pressed into the ground by the cells above them
     /// stayed a whole cell below it, where 1 m/s pushes them back out within a second
     /// (`tests/dense_hulls.rs`). Faster correction keeps some released cells from coming to
     /// rest on soft-recalled (0.5 Hz) attached cells, hence not the default yet.
+    #[serde(with = "tessera_core::settings::off_or")]
     pub max_correction_speed: Option<f32>,
-    /// rapier's CCD substeps (default 0: off). Projectiles never tunnel either way: they always
-    /// get a soft-CCD prediction distance of the length they travel in a step. With 1 or more,
+    /// rapier's CCD substeps, 0 to 64 (default 0: off). Projectiles never tunnel either way:
+    /// they always get a soft-CCD prediction distance of the length they travel in a step. With 1 or more,
     /// projectiles also get full (swept) CCD, but rapier then sweeps *every* fast body against
     /// the fixed colliders, fast attached limbs included, which tripled the step time of the
     /// 5000-cell benchmark.
     pub ccd_substeps: usize,
     /// How far, as a fraction of [`SimSettings::length_unit`], two touching colliders may
     /// move against each other before their contacts are computed again (rapier's
-    /// `normalized_contact_recycle_distance`; default 0.15, rapier's own is 0.05; 0 computes
-    /// every pair at every step). Between two computations a pair keeps its contact points
+    /// `normalized_contact_recycle_distance`; dimensionless, 0 to 1, default 0.15, rapier's own
+    /// is 0.05; 0 computes every pair at every step). Between two computations a pair keeps its contact points
     /// on both bodies and its normal, and the solver measures the separation at the current
     /// poses; pairs without contact are recomputed once they may have closed the contact
     /// prediction gap, so no new contact is missed. A pile is where this pays: on the
@@ -222,6 +284,10 @@ fn check(
 
 impl SimSettings {
     /// Checks every field against its range.
+    ///
+    /// # Errors
+    /// [`SimError::BadSetting`] naming the first bad field by its key in the serde form
+    /// (`recall.stiffness_hz`, `ground.friction`).
     pub fn validate(&self) -> Result<(), SimError> {
         check(
             self.step_hz.is_finite() && self.step_hz > 0.0,
@@ -258,19 +324,18 @@ impl SimSettings {
             r.damping_ratio,
             "zero or positive",
         )?;
-        for (name, m) in [("cell_material", Some(self.cell_material)), ("ground", self.ground)] {
+        let materials = [
+            ("cell_material.friction", "cell_material.restitution", Some(self.cell_material)),
+            ("ground.friction", "ground.restitution", self.ground),
+        ];
+        for (friction, restitution, m) in materials {
             if let Some(m) = m {
-                check(
-                    m.friction.is_finite() && m.friction >= 0.0,
-                    name,
-                    m.friction,
-                    "friction >= 0",
-                )?;
+                check(m.friction.is_finite() && m.friction >= 0.0, friction, m.friction, ">= 0")?;
                 check(
                     m.restitution.is_finite() && m.restitution >= 0.0,
-                    name,
+                    restitution,
                     m.restitution,
-                    "restitution >= 0",
+                    ">= 0",
                 )?;
             }
         }
@@ -300,5 +365,46 @@ impl SimSettings {
     /// The step length, seconds.
     pub fn dt(&self) -> f64 {
         1.0 / self.step_hz
+    }
+}
+
+impl Walk for SimSettings {
+    /// The slider ranges are those a panel needs, narrower than what [`SimSettings::validate`]
+    /// accepts.
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("step_hz", &mut self.step_hz, 15.0..=240.0, "Hz");
+        count_of(v, "substeps", &mut self.substeps, 1..=16);
+        v.vector("gravity", &mut self.gravity, -20.0..=20.0);
+        count_of(v, "threads", &mut self.threads, 0..=16);
+        v.number("density", &mut self.density, 10.0..=10_000.0, "kg/m³");
+        v.number("shrink", &mut self.shrink, 0.5..=1.0, "");
+        count_of(v, "collider_vertices", &mut self.collider_vertices, 0..=128);
+        v.number("degenerate_volume", &mut self.degenerate_volume, 0.0..=1e-3, "");
+        table(v, "recall", &mut self.recall);
+        table(v, "collisions", &mut self.collisions);
+        table(v, "cell_material", &mut self.cell_material);
+        let mut on = self.ground.is_some();
+        v.toggle("ground", &mut on);
+        // Turned on, the ground starts as the default one.
+        let mut ground = self.ground.unwrap_or(Material::new(0.8, 0.0));
+        if on {
+            table(v, "ground", &mut ground);
+        }
+        self.ground = on.then_some(ground);
+        number_f32(v, "ground_height", &mut self.ground_height, -1.0..=1.0, "m");
+        optional_f32(v, "length_unit", &mut self.length_unit, 0.05, 0.005..=1.0, "m");
+        number_f32(v, "max_speed", &mut self.max_speed, 1.0..=1000.0, "m/s");
+        optional_f32(
+            v,
+            "max_correction_speed",
+            &mut self.max_correction_speed,
+            1.0,
+            0.05..=10.0,
+            "m/s",
+        );
+        count_of(v, "ccd_substeps", &mut self.ccd_substeps, 0..=8);
+        number_f32(v, "contact_reuse", &mut self.contact_reuse, 0.0..=0.5, "");
+        v.switch("sleeping", &mut self.sleeping);
+        v.switch("gyroscopic", &mut self.gyroscopic);
     }
 }
