@@ -1,6 +1,7 @@
 //! Which device evaluates the CVT energy and gradient: the CPU path ([`CpuEvaluator`]) or
 //! the wgpu compute path ([`crate::gpu::GpuEvaluator`], `gpu` cargo feature), chosen by
-//! [`Device`] in [`crate::CvtSettings`].
+//! [`Device`] in [`crate::CvtSettings`] (both in [`crate::settings`], re-exported here for
+//! the old paths).
 //!
 //! The choice only moves where the per-cell integrals are computed: the optimiser drives
 //! either path through the one [`Evaluator`] interface, and the output tessellation is built
@@ -9,100 +10,12 @@
 
 use glam::DVec3;
 
+pub use crate::settings::{GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings};
+
 use crate::CvtError;
 use crate::evaluate::{CpuEvaluator, Evaluation, Evaluator};
+use crate::settings::{CvtSettings, Device};
 use crate::shape::Shape;
-use crate::tessellate::CvtSettings;
-
-/// Where the energy and gradient are evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Device {
-    /// The CPU path: rayon over cells, the same result bit for bit on every machine and with
-    /// any thread count. The default.
-    #[default]
-    Cpu,
-    /// The GPU path, on a hardware adapter when there is one, else on a software one (Mesa
-    /// lavapipe). An error when there is no adapter at all, or when the crate was built
-    /// without its `gpu` feature.
-    Gpu,
-    /// The GPU path on a hardware adapter (discrete, integrated or virtual) when there is
-    /// one, else the CPU path. A software adapter is never taken: it runs on the same cores
-    /// as the CPU path, which is faster there.
-    Auto,
-}
-
-impl Device {
-    /// Parses `cpu`, `gpu` or `auto` (as the command line writes them).
-    pub fn from_name(name: &str) -> Option<Device> {
-        match name {
-            "cpu" => Some(Device::Cpu),
-            "gpu" => Some(Device::Gpu),
-            "auto" => Some(Device::Auto),
-            _ => None,
-        }
-    }
-
-    /// `cpu`, `gpu` or `auto`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Device::Cpu => "cpu",
-            Device::Gpu => "gpu",
-            Device::Auto => "auto",
-        }
-    }
-}
-
-impl std::fmt::Display for Device {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// Most neighbours the GPU kernel gathers per site (its array capacity).
-pub const GPU_MAX_NEIGHBORS: usize = 64;
-/// Most planes a GPU cell holds, the six box planes included (its array capacity).
-pub const GPU_MAX_PLANES: usize = 72;
-/// Most vertices a GPU cell holds (its array capacity).
-pub const GPU_MAX_VERTICES: usize = 144;
-
-/// Settings of the GPU path (used only when it runs).
-#[derive(Debug, Clone, PartialEq)]
-pub struct GpuSettings {
-    /// Nearest neighbours gathered per site, at most [`GPU_MAX_NEIGHBORS`]. A cell whose
-    /// security radius is not reached within them is recomputed on the CPU. Default 64:
-    /// with 40, a fifth of the cells of random sites run out (their cells are larger and
-    /// more irregular than optimised ones, which need about 17).
-    pub neighbors: usize,
-    /// Most planes a cell may hold on the GPU, at most [`GPU_MAX_PLANES`]; cells needing more
-    /// are recomputed on the CPU. Default [`GPU_MAX_PLANES`].
-    pub max_planes: usize,
-    /// Most vertices a cell may hold on the GPU, at most [`GPU_MAX_VERTICES`]; cells needing
-    /// more are recomputed on the CPU. Default [`GPU_MAX_VERTICES`].
-    pub max_vertices: usize,
-    /// Most rings of buckets searched around a site's own bucket for its neighbours.
-    /// Default 4.
-    pub max_rings: usize,
-    /// Mean number of sites per bucket of the GPU's neighbour grid. Default 1.0.
-    pub sites_per_bucket: f64,
-    /// Most sites per dispatch (the sites are dispatched in chunks of this many), or 0 for as
-    /// many as the device's buffer and workgroup limits allow. A lower figure keeps each
-    /// dispatch short on a GPU that also drives a display (drivers reset long ones).
-    /// Default 0.
-    pub chunk_sites: usize,
-}
-
-impl Default for GpuSettings {
-    fn default() -> Self {
-        GpuSettings {
-            neighbors: GPU_MAX_NEIGHBORS,
-            max_planes: GPU_MAX_PLANES,
-            max_vertices: GPU_MAX_VERTICES,
-            max_rings: 4,
-            sites_per_bucket: 1.0,
-            chunk_sites: 0,
-        }
-    }
-}
 
 /// The evaluator a [`crate::tessellate`] run uses.
 pub(crate) enum AnyEvaluator<'a> {

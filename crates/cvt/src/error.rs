@@ -103,10 +103,11 @@ pub enum CvtError {
         /// The value, printed for the user.
         value: String,
     },
-    /// A setting is out of its valid range.
+    /// A setting is out of its valid range. Change that setting.
     #[error("setting `{name}` = {value} is invalid: {reason}")]
     InvalidSetting {
-        /// The field name.
+        /// The field, by its key in the serde form of [`crate::CvtSettings`] (`cells`,
+        /// `optimizer.iterations`, `gpu.neighbors`), or of the shape settings.
         name: &'static str,
         /// Its value, printed.
         value: String,

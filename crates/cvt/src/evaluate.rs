@@ -25,25 +25,9 @@ use crate::CvtError;
 use crate::cell::{Clip, ConvexCell, ID_GLOBAL_BOX, ID_LOCAL_BOX};
 use crate::geom::Moments;
 use crate::restrict::{RestrictScratch, restrict};
+pub use crate::settings::VoronoiSettings;
 use crate::shape::Shape;
 use crate::sitegrid::SiteGrid;
-
-/// Settings of the per-cell computation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VoronoiSettings {
-    /// Mean number of sites per bucket of the neighbour grid. Default 8.0: neighbours are
-    /// gathered row by row along x, so fewer, fuller buckets cost less than a snug fit.
-    pub sites_per_bucket: f64,
-    /// Half-size of a cell's first local box, in mean site spacings `(V / n)^(1/3)`.
-    /// Default 1.6. Later evaluations use 1.25 times each cell's previous radius.
-    pub initial_box: f64,
-}
-
-impl Default for VoronoiSettings {
-    fn default() -> Self {
-        VoronoiSettings { sites_per_bucket: 8.0, initial_box: 1.6 }
-    }
-}
 
 /// Counts from one evaluation.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -206,14 +190,7 @@ impl<'a> Context<'a> {
         if let Some(index) = sites.iter().position(|p| !p.is_finite()) {
             return Err(CvtError::NonFiniteSite { index, value: format!("{:?}", sites[index]) });
         }
-        let positive = |x: f64| x > 0.0 && x.is_finite();
-        if !positive(settings.sites_per_bucket) || !positive(settings.initial_box) {
-            return Err(CvtError::InvalidSetting {
-                name: "VoronoiSettings",
-                value: format!("{settings:?}"),
-                reason: "sites_per_bucket and initial_box must be positive",
-            });
-        }
+        settings.validate()?;
         let (mut lo, mut hi) = shape.bounds();
         for &p in sites {
             lo = lo.min(p);

@@ -55,16 +55,20 @@ pub mod metrics;
 pub mod optimize;
 pub mod primitives;
 mod restrict;
+pub mod settings;
 pub mod shape;
 mod sitegrid;
 pub mod tessellate;
 
 pub use cloud::{CloudReport, CloudShapeSettings, check_cells_for_cloud};
-pub use device::{Device, GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings};
 pub use error::CvtError;
-pub use evaluate::{CpuEvaluator, EvalStats, Evaluation, Evaluator, VoronoiSettings};
-pub use optimize::{IterationReport, Method, OptimizeSettings, optimize};
+pub use evaluate::{CpuEvaluator, EvalStats, Evaluation, Evaluator};
+pub use optimize::{IterationReport, optimize};
+pub use settings::{
+    CvtSettings, Device, GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings, Method,
+    OptimizeSettings, VoronoiSettings,
+};
 pub use shape::{Shape, ShapeReport, ShapeSettings};
 pub use tessellate::{
-    CvtResult, CvtSettings, OutputStats, clipped_voronoi, random_sites, tessellate, tessellate_with,
+    CvtResult, OutputStats, clipped_voronoi, random_sites, tessellate, tessellate_with,
 };

@@ -15,41 +15,7 @@ use glam::DVec3;
 
 use crate::CvtError;
 use crate::evaluate::{Evaluation, Evaluator};
-
-/// How the sites are moved.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Method {
-    /// L-BFGS on the CVT energy (the paper's choice, fast convergence).
-    #[default]
-    Lbfgs,
-    /// Lloyd's relaxation: every site moves to its cell's centroid.
-    Lloyd,
-}
-
-/// Optimiser settings.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OptimizeSettings {
-    /// L-BFGS or Lloyd. Default L-BFGS.
-    pub method: Method,
-    /// Number of iterations (accepted steps). Default 10.
-    pub iterations: usize,
-    /// L-BFGS history length (pairs kept). Default 7.
-    pub history: usize,
-    /// Stop early when the gradient norm falls below this fraction of its first value.
-    /// Default 0 (never stop early).
-    pub relative_tolerance: f64,
-}
-
-impl Default for OptimizeSettings {
-    fn default() -> Self {
-        OptimizeSettings {
-            method: Method::Lbfgs,
-            iterations: 10,
-            history: 7,
-            relative_tolerance: 0.0,
-        }
-    }
-}
+pub use crate::settings::{Method, OptimizeSettings};
 
 /// What one iteration reached, reported through the callback.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,7 +43,8 @@ fn dot(a: &[DVec3], b: &[DVec3]) -> f64 {
 /// `callback` is called after every iteration, and once with iteration 0 at the start.
 ///
 /// # Errors
-/// When the evaluator fails.
+/// [`CvtError::InvalidSetting`] for bad settings ([`OptimizeSettings::validate`]), or when
+/// the evaluator fails.
 pub fn optimize(
     evaluator: &mut dyn Evaluator,
     sites: &mut [DVec3],
@@ -85,6 +52,7 @@ pub fn optimize(
     settings: &OptimizeSettings,
     callback: &mut dyn FnMut(&IterationReport),
 ) -> Result<Vec<IterationReport>, CvtError> {
+    settings.validate()?;
     let start = Instant::now();
     let n = sites.len();
     let mut evaluations = 0;

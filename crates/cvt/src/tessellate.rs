@@ -19,47 +19,14 @@ use tessera_core::{Adjacency, NO_NEIGHBOR, Polyhedra, Rng, Tessellation};
 
 use crate::CvtError;
 use crate::cell::STORE;
-use crate::device::{AnyEvaluator, Device, GpuSettings};
-use crate::evaluate::{
-    Context, CpuEvaluator, EvalStats, Evaluation, VoronoiSettings, compute_cell, with_scratch,
-};
+use crate::device::AnyEvaluator;
+use crate::evaluate::{Context, CpuEvaluator, EvalStats, Evaluation, compute_cell, with_scratch};
 use crate::geom::Moments;
 use crate::hull::{NO_TAG, convex_hull};
-use crate::optimize::{IterationReport, OptimizeSettings, optimize};
+use crate::optimize::{IterationReport, optimize};
+pub use crate::settings::CvtSettings;
+use crate::settings::VoronoiSettings;
 use crate::shape::Shape;
-
-/// Settings of a whole CVT run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CvtSettings {
-    /// Number of cells. Default 5000 (the paper's figure).
-    pub cells: usize,
-    /// Seed of the random initial sites. Default 1.
-    pub seed: u64,
-    /// How the sites are optimised (method, iterations; default L-BFGS, 10 iterations).
-    pub optimizer: OptimizeSettings,
-    /// Per-cell computation settings.
-    pub voronoi: VoronoiSettings,
-    /// Most cells accepted, a guard against typing mistakes. Default 10 000 000.
-    pub max_cells: usize,
-    /// Where the energy and gradient are evaluated. Default [`Device::Cpu`].
-    pub device: Device,
-    /// Settings of the GPU path (capacities, neighbours), used when it runs.
-    pub gpu: GpuSettings,
-}
-
-impl Default for CvtSettings {
-    fn default() -> Self {
-        CvtSettings {
-            cells: 5000,
-            seed: 1,
-            optimizer: OptimizeSettings::default(),
-            voronoi: VoronoiSettings::default(),
-            max_cells: 10_000_000,
-            device: Device::Cpu,
-            gpu: GpuSettings::default(),
-        }
-    }
-}
 
 /// Counts from building the output polyhedra.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -124,7 +91,8 @@ pub fn random_sites(shape: &Shape, n: usize, seed: u64) -> Result<Vec<DVec3>, Cv
 /// The whole CVT: random sites, `settings.optimizer.iterations` iterations, output cells.
 ///
 /// # Errors
-/// Bad settings (zero cells, more than `max_cells`), site placement failures.
+/// [`CvtError::InvalidSetting`] for bad settings ([`CvtSettings::validate`]: fewer than 10
+/// cells, more than `max_cells`, more than 1000 iterations...), site placement failures.
 pub fn tessellate(shape: &Shape, settings: &CvtSettings) -> Result<CvtResult, CvtError> {
     tessellate_with(shape, settings, &mut |_| {})
 }
@@ -139,13 +107,7 @@ pub fn tessellate_with(
     callback: &mut dyn FnMut(&IterationReport),
 ) -> Result<CvtResult, CvtError> {
     let start = Instant::now();
-    if settings.cells > settings.max_cells {
-        return Err(CvtError::TooManyCells {
-            requested: settings.cells,
-            max: settings.max_cells,
-            reason: "more than the settings allow",
-        });
-    }
+    settings.validate()?;
     let mut sites = random_sites(shape, settings.cells, settings.seed)?;
     let mut evaluator = AnyEvaluator::new(shape, settings)?;
     let mut current = Evaluation::default();

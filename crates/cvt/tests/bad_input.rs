@@ -5,7 +5,7 @@ use glam::{DVec3, Vec3};
 use tessera_core::{PointCloud, TriMesh};
 use tessera_cvt::{
     CloudShapeSettings, CvtError, CvtSettings, Shape, ShapeSettings, VoronoiSettings,
-    check_cells_for_cloud, clipped_voronoi, primitives, tessellate,
+    check_cells_for_cloud, clipped_voronoi, primitives, random_sites, tessellate,
 };
 
 #[test]
@@ -41,10 +41,12 @@ fn more_cells_than_possible() {
     assert!(matches!(e, CvtError::TooManyCells { requested: 5000, max: 100, .. }), "{e}");
     let shape = Shape::from_mesh(&primitives::unit_cube(), &ShapeSettings::default()).unwrap();
     let e = tessellate(&shape, &CvtSettings { cells: 0, ..Default::default() }).unwrap_err();
-    assert!(matches!(e, CvtError::TooManyCells { requested: 0, .. }), "{e}");
+    assert!(matches!(e, CvtError::InvalidSetting { name: "cells", .. }), "{e}");
     let e = tessellate(&shape, &CvtSettings { cells: 20, max_cells: 10, ..Default::default() })
         .unwrap_err();
-    assert!(matches!(e, CvtError::TooManyCells { requested: 20, max: 10, .. }), "{e}");
+    assert!(matches!(e, CvtError::InvalidSetting { name: "cells", .. }), "{e}");
+    assert!(e.to_string().contains("20"), "{e}");
+    assert!(random_sites(&shape, 0, 1).is_err());
     let e = clipped_voronoi(&shape, &[], &VoronoiSettings::default()).unwrap_err();
     assert!(matches!(e, CvtError::TooManyCells { .. }), "{e}");
     let e = clipped_voronoi(&shape, &[DVec3::new(0.5, f64::NAN, 0.5)], &VoronoiSettings::default())

@@ -30,11 +30,9 @@ use rayon::prelude::*;
 
 use super::context::GpuContext;
 use crate::CvtError;
-use crate::device::{GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings};
-use crate::evaluate::{
-    CellOut, Context, Evaluation, Evaluator, VoronoiSettings, compute_cell, with_scratch,
-};
+use crate::evaluate::{CellOut, Context, Evaluation, Evaluator, compute_cell, with_scratch};
 use crate::geom::Moments;
+use crate::settings::{GpuSettings, VoronoiSettings};
 use crate::shape::Shape;
 
 /// Invocations per workgroup (the shader's `WORKGROUP`).
@@ -221,26 +219,7 @@ impl<'a> GpuEvaluator<'a> {
         voronoi: &VoronoiSettings,
         gpu: &GpuSettings,
     ) -> Result<Self, CvtError> {
-        let bad = |reason: &'static str| CvtError::InvalidSetting {
-            name: "GpuSettings",
-            value: format!("{gpu:?}"),
-            reason,
-        };
-        if gpu.neighbors == 0 || gpu.neighbors > GPU_MAX_NEIGHBORS {
-            return Err(bad("neighbors must be in 1..=64"));
-        }
-        if gpu.max_planes < 6 || gpu.max_planes > GPU_MAX_PLANES {
-            return Err(bad("max_planes must be in 6..=72"));
-        }
-        if gpu.max_vertices < 8 || gpu.max_vertices > GPU_MAX_VERTICES {
-            return Err(bad("max_vertices must be in 8..=144"));
-        }
-        if gpu.max_rings > 64 {
-            return Err(bad("max_rings must be at most 64"));
-        }
-        if !(gpu.sites_per_bucket > 0.0 && gpu.sites_per_bucket.is_finite()) {
-            return Err(bad("sites_per_bucket must be positive"));
-        }
+        gpu.validate()?;
         Ok(GpuEvaluator {
             context,
             shape,

@@ -48,13 +48,13 @@ pub use evaluator::{CellStatus, GpuEvaluator, GpuStats};
 
 // Plane and vertex indices are packed in bytes on the GPU.
 const _: () = assert!(
-    crate::device::GPU_MAX_PLANES <= 255 && crate::device::GPU_MAX_VERTICES <= 255,
+    crate::settings::GPU_MAX_PLANES <= 255 && crate::settings::GPU_MAX_VERTICES <= 255,
     "plane and vertex indices must fit a byte"
 );
 
 #[cfg(test)]
 mod tests {
-    use crate::device::{GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES};
+    use crate::settings::{GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES};
 
     /// The host's capacities are the shader's array sizes.
     #[test]
