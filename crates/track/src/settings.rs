@@ -4,28 +4,50 @@
 //! cube of the mean cell volume, [`Tessellation::mean_cell_size`]), so that the defaults hold
 //! for any shape and cell count; [`Template::cell_size`](crate::Template::cell_size) converts.
 //!
+//! These types are the one description of every tracking setting: their serde form is the
+//! scene file's (an empty table is the default, an unknown key an error), `validate()` names a
+//! bad field by its key in that form (`patches`, `blend.width`), and their [`Walk`] shows
+//! every key to a user interface, with the range its slider spans and its unit (`h` for a
+//! fraction of the mean cell size).
+//!
+//! ```
+//! use tessera_track::{CellBlend, TrackSettings};
+//!
+//! let s: TrackSettings = toml::from_str("em_iterations = 12\nblend = { kind = \"patch\" }\n")?;
+//! assert_eq!((s.em_iterations, s.blend), (12, CellBlend::Patch));
+//! s.validate()?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! [`Tessellation::mean_cell_size`]: tessera_core::Tessellation::mean_cell_size
+
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, choice_of, count_of};
 
 use crate::TrackError;
 use crate::error::check;
 
 /// How cells are grouped into patches.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum PatchDistance {
     /// Shortest paths over the cell adjacency graph (edges weighted by the distance between
     /// sites). A patch never spans two limbs that touch in space but not through the volume
     /// (an arm resting on the torso, two legs close together), which a rigid patch could not
-    /// follow once they separate. The default.
+    /// follow once they separate. The default, written `geodesic`.
     #[default]
     Geodesic,
-    /// Straight-line distance between cell sites: faster, and blind to the topology.
+    /// Straight-line distance between cell sites: faster, and blind to the topology. Written
+    /// `euclidean`.
     Euclidean,
 }
 
 /// How the template is built from the template frame's tessellation and surface points.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TemplateSettings {
-    /// Number of patches (rigid parts). Default 200 (the paper's figure for 5000 cells).
+    /// Number of patches (rigid parts), at least 1 and at most the template's cell count.
+    /// Default 200 (the paper's figure for 5000 cells).
     pub patches: usize,
     /// Distance of the k-medoids clustering. Default [`PatchDistance::Geodesic`].
     pub distance: PatchDistance,
@@ -33,7 +55,7 @@ pub struct TemplateSettings {
     /// medoid moves. Default 20.
     pub kmedoids_iterations: usize,
     /// Template surface points kept from the template frame's cloud (a seeded random
-    /// subset; all of them when the cloud has fewer). Default 6000.
+    /// subset; all of them when the cloud has fewer), at least 1. Default 6000.
     pub surface_points: usize,
     /// Seed of the first medoid and of the surface subsample. Default 1.
     pub seed: u64,
@@ -52,18 +74,21 @@ impl Default for TemplateSettings {
 }
 
 impl TemplateSettings {
-    /// Checks every field, naming the first bad one.
+    /// Checks every field, naming the first bad one by its key (`patches`).
+    ///
+    /// # Errors
+    /// [`TrackError::InvalidSetting`].
     pub fn validate(&self) -> Result<(), TrackError> {
         if self.patches == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "template.patches",
+                name: "patches",
                 value: "0".into(),
                 reason: "at least one patch is needed",
             });
         }
         if self.surface_points == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "template.surface_points",
+                name: "surface_points",
                 value: "0".into(),
                 reason: "at least one surface point is needed",
             });
@@ -72,11 +97,28 @@ impl TemplateSettings {
     }
 }
 
+impl Walk for TemplateSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        count_of(v, "patches", &mut self.patches, 1..=2000);
+        choice_of(
+            v,
+            "distance",
+            &mut self.distance,
+            &[("geodesic", PatchDistance::Geodesic), ("euclidean", PatchDistance::Euclidean)],
+        );
+        count_of(v, "kmedoids_iterations", &mut self.kmedoids_iterations, 0..=100);
+        count_of(v, "surface_points", &mut self.surface_points, 100..=50_000);
+        count_of(v, "seed", &mut self.seed, 0..=1000);
+    }
+}
+
 /// How a frame's observations are taken from its tessellation and cloud.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ObserveSettings {
     /// Surface points kept from the frame's cloud (a seeded random subset, drawn from a stream
-    /// of `(seed, frame number)`; all of them when the cloud has fewer). Default 6000.
+    /// of `(seed, frame number)`; all of them when the cloud has fewer; 0 keeps none).
+    /// Default 6000.
     pub surface_points: usize,
     /// Seed of the subsample. Default 1.
     pub seed: u64,
@@ -88,12 +130,34 @@ impl Default for ObserveSettings {
     }
 }
 
-/// How cell poses are derived from patch poses.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+impl ObserveSettings {
+    /// Checks every field: every value is valid (0 surface points observe the inner sites
+    /// only), so this never fails; it is here so that every settings type of the stage is
+    /// checked alike.
+    ///
+    /// # Errors
+    /// None today; [`TrackError::InvalidSetting`] naming the field by its key should a field
+    /// with a limit be added.
+    pub fn validate(&self) -> Result<(), TrackError> {
+        Ok(())
+    }
+}
+
+impl Walk for ObserveSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        count_of(v, "surface_points", &mut self.surface_points, 100..=50_000);
+        count_of(v, "seed", &mut self.seed, 0..=1000);
+    }
+}
+
+/// How cell poses are derived from patch poses. Its serde form is a table tagged by `kind`:
+/// `{ kind = "patch" }` or `{ kind = "border", width = 1.5 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum CellBlend {
     /// Every cell takes its patch's pose: cells of one patch move as one rigid body, and
     /// neighbouring patches may disagree along their shared border (what the stretch metric
-    /// measures).
+    /// measures). The default of the type (`patch`).
     #[default]
     Patch,
     /// Cells near a border blend the neighbouring patch's pose in: a cell whose site lies `d`
@@ -101,20 +165,44 @@ pub enum CellBlend {
     /// that patch the weight `0.5 · max(0, 1 - (d/2) / (width · h))` (the border lies halfway),
     /// its own patch the rest (at least a quarter); the cell's centroid moves to the blend of
     /// its images and its rotation is the normalised blend of the quaternions. The default of
-    /// [`TrackSettings`], with a width of 1.5.
+    /// [`TrackSettings`], with a width of 1.5 (`border`).
     Border {
-        /// Width of the blend zone on each side of a border, fraction of the cell size.
+        /// Width of the blend zone on each side of a border, fraction of the cell size `h`,
+        /// at least 0 (default 1.5; required in a file).
         width: f64,
     },
+}
+
+impl Walk for CellBlend {
+    /// The `kind`, then the variant's fields (a variant chosen anew takes its default
+    /// fields).
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        const KINDS: [&str; 2] = ["patch", "border"];
+        let before = match self {
+            CellBlend::Patch => 0,
+            CellBlend::Border { .. } => 1,
+        };
+        let mut kind = before;
+        v.choice("kind", &mut kind, &KINDS);
+        if kind != before {
+            *self = if kind == 1 { CellBlend::Border { width: 1.5 } } else { CellBlend::Patch };
+        }
+        if let CellBlend::Border { width } = self {
+            v.number("width", width, 0.0..=4.0, "h");
+        }
+    }
 }
 
 /// Settings of the fit (Allain et al. 2015 as summarised in DESIGN.md, "Tracking").
 ///
 /// Lengths are fractions of the template's mean cell size `h`
-/// ([`Template::cell_size`](crate::Template::cell_size)); angles are radians.
-#[derive(Debug, Clone, PartialEq)]
+/// ([`Template::cell_size`](crate::Template::cell_size)); angles are radians; weights are
+/// dimensionless.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrackSettings {
-    /// EM iterations per frame (association, then one Gauss-Newton step). Default 24.
+    /// EM iterations per frame (association, then one Gauss-Newton step), at least 1.
+    /// Default 24.
     pub em_iterations: usize,
     /// A frame stops earlier once no patch centre moved more than this in one iteration
     /// (fraction of `h`) and the deviations have settled. Default 0.004.
@@ -170,7 +258,8 @@ pub struct TrackSettings {
     /// Weight of the template in the mean pose, relative to one frame of the window. Default
     /// 3: the template keeps the mean pose's shape from creeping over long sequences.
     pub template_weight: f64,
-    /// Frames in the sliding window of the mean pose (the frames fitted last). Default 10.
+    /// Frames in the sliding window of the mean pose (the frames fitted last), at least 1.
+    /// Default 10.
     pub window: usize,
     /// EM iterations between re-estimates of the mean pose that include the frame being
     /// fitted (its current estimate takes the oldest frame's place in the window); 0 keeps the
@@ -183,7 +272,7 @@ pub struct TrackSettings {
     /// 0.02.
     pub temporal_weight: f64,
     /// Constant-velocity prediction from the two frames fitted last: 1 extrapolates fully,
-    /// 0 starts from the last pose. Default 1.
+    /// 0 starts from the last pose; 0 to 2. Default 1.
     pub velocity_prediction: f64,
     /// Levenberg-Marquardt damping, relative to each block's diagonal. Default 1e-4.
     pub damping: f64,
@@ -192,7 +281,7 @@ pub struct TrackSettings {
     pub min_observations: usize,
     /// How cell poses follow patch poses. Default [`CellBlend::Border`] with a width of 1.5
     /// cell sizes: on the runner it cuts the patch-border stretch by two thirds and the
-    /// surface error a little.
+    /// surface error a little. A table tagged by `kind` (see [`CellBlend`]).
     pub blend: CellBlend,
 }
 
@@ -229,64 +318,100 @@ impl Default for TrackSettings {
 }
 
 impl TrackSettings {
-    /// Checks every field, naming the first bad one.
+    /// Checks every field, naming the first bad one by its key (`em_iterations`,
+    /// `blend.width`).
+    ///
+    /// # Errors
+    /// [`TrackError::InvalidSetting`].
     pub fn validate(&self) -> Result<(), TrackError> {
         if self.em_iterations == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "track.em_iterations",
+                name: "em_iterations",
                 value: "0".into(),
                 reason: "at least one iteration is needed",
             });
         }
         if self.window == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "track.window",
+                name: "window",
                 value: "0".into(),
                 reason: "the window holds at least one frame",
             });
         }
         let positive = "must be a positive number";
         let non_negative = "must be a number >= 0";
-        check("track.convergence", self.convergence, 0.0, false, non_negative)?;
-        check("track.sigma_initial", self.sigma_initial, 0.0, true, positive)?;
-        check("track.sigma_first", self.sigma_first, 0.0, true, positive)?;
-        check("track.surface_sigma_min", self.surface_sigma_min, 0.0, true, positive)?;
-        check("track.tangent_sigma", self.tangent_sigma, 0.0, true, positive)?;
-        check("track.inner_sigma_min", self.inner_sigma_min, 0.0, true, positive)?;
-        check("track.depth_tolerance", self.depth_tolerance, 0.0, false, non_negative)?;
-        check("track.outlier_sigmas", self.outlier_sigmas, 0.0, true, positive)?;
-        check("track.search_radius_max", self.search_radius_max, 0.0, true, positive)?;
-        check("track.surface_weight", self.surface_weight, 0.0, false, non_negative)?;
-        check("track.inner_weight", self.inner_weight, 0.0, false, non_negative)?;
-        check("track.rigidity_weight", self.rigidity_weight, 0.0, false, non_negative)?;
-        check("track.rigidity_scale", self.rigidity_scale, 0.0, false, non_negative)?;
-        check("track.template_weight", self.template_weight, 0.0, false, non_negative)?;
-        check("track.temporal_weight", self.temporal_weight, 0.0, false, non_negative)?;
-        check("track.damping", self.damping, 0.0, false, non_negative)?;
+        check("convergence", self.convergence, 0.0, false, non_negative)?;
+        check("sigma_initial", self.sigma_initial, 0.0, true, positive)?;
+        check("sigma_first", self.sigma_first, 0.0, true, positive)?;
+        check("surface_sigma_min", self.surface_sigma_min, 0.0, true, positive)?;
+        check("tangent_sigma", self.tangent_sigma, 0.0, true, positive)?;
+        check("inner_sigma_min", self.inner_sigma_min, 0.0, true, positive)?;
+        check("depth_tolerance", self.depth_tolerance, 0.0, false, non_negative)?;
+        check("outlier_sigmas", self.outlier_sigmas, 0.0, true, positive)?;
+        check("search_radius_max", self.search_radius_max, 0.0, true, positive)?;
+        check("surface_weight", self.surface_weight, 0.0, false, non_negative)?;
+        check("inner_weight", self.inner_weight, 0.0, false, non_negative)?;
+        check("rigidity_weight", self.rigidity_weight, 0.0, false, non_negative)?;
+        check("rigidity_scale", self.rigidity_scale, 0.0, false, non_negative)?;
+        check("template_weight", self.template_weight, 0.0, false, non_negative)?;
+        check("temporal_weight", self.temporal_weight, 0.0, false, non_negative)?;
+        check("damping", self.damping, 0.0, false, non_negative)?;
         if !(self.normal_angle.is_finite() && self.normal_angle > 0.0) {
             return Err(TrackError::InvalidSetting {
-                name: "track.normal_angle",
+                name: "normal_angle",
                 value: format!("{}", self.normal_angle),
                 reason: "must be an angle in radians, above 0 (pi accepts every normal)",
             });
         }
         if !(0.0..=2.0).contains(&self.velocity_prediction) {
             return Err(TrackError::InvalidSetting {
-                name: "track.velocity_prediction",
+                name: "velocity_prediction",
                 value: format!("{}", self.velocity_prediction),
                 reason: "must be between 0 (no prediction) and 2",
             });
         }
         if let CellBlend::Border { width } = self.blend {
-            check("track.blend.width", width, 0.0, false, non_negative)?;
+            check("blend.width", width, 0.0, false, non_negative)?;
         }
         if self.surface_weight + self.inner_weight <= 0.0 {
             return Err(TrackError::InvalidSetting {
-                name: "track.surface_weight",
+                name: "surface_weight",
                 value: format!("{}", self.surface_weight),
                 reason: "surface and inner weights cannot both be 0",
             });
         }
         Ok(())
+    }
+}
+
+impl Walk for TrackSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        count_of(v, "em_iterations", &mut self.em_iterations, 1..=100);
+        v.number("convergence", &mut self.convergence, 0.0..=0.05, "h");
+        v.number("sigma_initial", &mut self.sigma_initial, 0.05..=5.0, "h");
+        v.number("sigma_first", &mut self.sigma_first, 0.1..=10.0, "h");
+        v.number("surface_sigma_min", &mut self.surface_sigma_min, 0.01..=1.0, "h");
+        v.number("tangent_sigma", &mut self.tangent_sigma, 0.1..=5.0, "spacings");
+        v.number("inner_sigma_min", &mut self.inner_sigma_min, 0.05..=2.0, "h");
+        v.number("normal_angle", &mut self.normal_angle, 0.1..=std::f64::consts::PI, "rad");
+        v.number("depth_tolerance", &mut self.depth_tolerance, 0.0..=3.0, "h");
+        v.number("outlier_sigmas", &mut self.outlier_sigmas, 0.5..=10.0, "");
+        v.number("search_radius_max", &mut self.search_radius_max, 0.5..=20.0, "h");
+        v.number("surface_weight", &mut self.surface_weight, 0.0..=5.0, "");
+        v.number("inner_weight", &mut self.inner_weight, 0.0..=5.0, "");
+        v.number("rigidity_weight", &mut self.rigidity_weight, 0.0..=50.0, "");
+        v.switch("area_weighted_rigidity", &mut self.area_weighted_rigidity);
+        v.number("rigidity_scale", &mut self.rigidity_scale, 0.0..=5.0, "h");
+        v.number("template_weight", &mut self.template_weight, 0.0..=20.0, "");
+        count_of(v, "window", &mut self.window, 1..=50);
+        count_of(v, "mean_refresh", &mut self.mean_refresh, 0..=24);
+        count_of(v, "mean_pose_iterations", &mut self.mean_pose_iterations, 0..=10);
+        v.number("temporal_weight", &mut self.temporal_weight, 0.0..=1.0, "");
+        v.number("velocity_prediction", &mut self.velocity_prediction, 0.0..=2.0, "");
+        v.number("damping", &mut self.damping, 0.0..=0.01, "");
+        count_of(v, "min_observations", &mut self.min_observations, 0..=1000);
+        v.enter("blend");
+        self.blend.walk(v);
+        v.leave();
     }
 }
