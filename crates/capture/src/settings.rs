@@ -1,6 +1,23 @@
 //! What to capture and how: frames, rate, sampling density, noise, holes, outliers, seed.
+//!
+//! [`CaptureSettings`] and [`ActorSettings`] are the one description of every capture
+//! setting: their serde form is the scene file's `[capture]` table (an empty table is the
+//! default, an unknown key an error), `validate()` names a bad field by its key in that form
+//! (`points`, `actor.height`), and their [`Walk`] shows every key to a user interface. The
+//! frame list, the rate and the origin frame are not part of that form: they describe the
+//! shot, which the caller (the scene file's `[input]`) gives.
+//!
+//! ```
+//! let s: tessera_capture::CaptureSettings =
+//!     toml::from_str("points = 5000\n[actor]\nheight = 1.6\n")?;
+//! assert_eq!((s.points, s.actor.height), (5000, 1.6));
+//! s.validate()?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
+use serde::{Deserialize, Serialize};
 use tessera_core::FrameStamp;
+use tessera_core::settings::{SettingVisitor, Walk, count_of, number_f32, table};
 
 use crate::CaptureError;
 use crate::actor::ActorSettings;
@@ -11,31 +28,41 @@ use crate::error::check_number;
 /// Frame `F` is captured at time `(F - origin_frame) / fps` seconds of the source's motion, and
 /// its points are drawn from a random stream that depends only on `seed` and `F`: the same
 /// frame gives the same points whatever range is captured, and two frames never share points.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CaptureSettings {
     /// Frame numbers to capture, strictly increasing. Default `1..=126` (RUNNER's length).
+    /// Not in the serde form (it reads as the default): the caller fills it in from the shot
+    /// (the scene file's `input.frames`).
+    #[serde(skip)]
     pub frames: Vec<i64>,
-    /// Capture rate, frames per second. Default 50.
+    /// Capture rate, frames per second, above 0. Default 50. Not in the serde form: the caller
+    /// fills it in from the shot (the scene file's `input.fps`).
+    #[serde(skip)]
     pub fps: f64,
-    /// The frame number at time 0. Default 1.
+    /// The frame number at time 0. Default 1. Not in the serde form: the caller fills it in
+    /// from the shot (the scene file's `input.origin_frame`).
+    #[serde(skip)]
     pub origin_frame: i64,
-    /// Points per frame, outliers included. Default 100 000.
+    /// Points per frame, outliers included, 1 to 100 000 000. Default 100 000.
     pub points: usize,
-    /// Standard deviation of the Gaussian positional noise on each axis, metres. Default
-    /// 0.002.
+    /// Standard deviation of the Gaussian positional noise on each axis, metres, at least 0.
+    /// Default 0.002.
     pub noise: f32,
     /// Standard deviation of the noise added to each normal's direction (per axis, before
-    /// normalising), radians. Default 0.
+    /// normalising), radians, at least 0. Default 0.
     pub normal_noise: f32,
     /// Fraction of the points that are outliers, uniform in the surface's bounding box grown
     /// by `outlier_margin`, with random normals; in \[0, 1\]. Default 0.
     pub outliers: f32,
-    /// How far outliers reach beyond the surface's bounding box, metres. Default 0.1.
+    /// How far outliers reach beyond the surface's bounding box, metres, at least 0. Default
+    /// 0.1.
     pub outlier_margin: f32,
     /// Number of holes per frame: surface patches (all surface within `hole_radius` of a
-    /// random surface point) that receive no point. Default 0.
+    /// random surface point) that receive no point, at most 10 000. Default 0.
     pub holes: usize,
-    /// Radius of each hole, metres (Euclidean, measured on the frame's surface). Default 0.05.
+    /// Radius of each hole, metres (Euclidean, measured on the frame's surface), above 0 when
+    /// there are holes. Default 0.05.
     pub hole_radius: f32,
     /// Whether the holes stay at the same place on the body in every frame (a region no
     /// camera sees) instead of moving at random from frame to frame (occlusions). Default
@@ -46,7 +73,8 @@ pub struct CaptureSettings {
     /// Whether glTF clips repeat past their end (most clips are cycles); false holds the last
     /// pose. Default true.
     pub loop_clips: bool,
-    /// How the built-in actor is built when the source is `builtin:*`.
+    /// How the built-in actor is built when the source is `builtin:*` (`[actor]`; defaults
+    /// in [`ActorSettings`]).
     pub actor: ActorSettings,
 }
 
@@ -76,7 +104,10 @@ pub const MAX_POINTS: usize = 100_000_000;
 
 impl CaptureSettings {
     /// Checks the sampling settings (everything but the frame list and the actor), naming the
-    /// first bad field.
+    /// first bad field by its key (`fps` is the one field outside the serde form).
+    ///
+    /// # Errors
+    /// [`CaptureError::InvalidSetting`].
     pub fn validate_sampling(&self) -> Result<(), CaptureError> {
         check_number("fps", self.fps, 0.0, true, "must be a positive rate")?;
         if self.points == 0 || self.points > MAX_POINTS {
@@ -110,7 +141,11 @@ impl CaptureSettings {
         Ok(())
     }
 
-    /// Checks every setting, the frame list included.
+    /// Checks every setting, the frame list included (the actor's errors are named
+    /// `actor.KEY`).
+    ///
+    /// # Errors
+    /// [`CaptureError::EmptyFrameList`], or [`CaptureError::InvalidSetting`] naming the field.
     pub fn validate(&self) -> Result<(), CaptureError> {
         if self.frames.is_empty() {
             return Err(CaptureError::EmptyFrameList);
@@ -140,6 +175,23 @@ impl CaptureSettings {
     /// Number and time of every frame to capture.
     pub fn stamps(&self) -> Vec<FrameStamp> {
         self.frames.iter().map(|&f| self.stamp(f)).collect()
+    }
+}
+
+impl Walk for CaptureSettings {
+    /// The fields of the serde form (the frame list, rate and origin come from the shot).
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        count_of(v, "points", &mut self.points, 1000..=1_000_000);
+        number_f32(v, "noise", &mut self.noise, 0.0..=0.02, "m");
+        number_f32(v, "normal_noise", &mut self.normal_noise, 0.0..=0.5, "rad");
+        number_f32(v, "outliers", &mut self.outliers, 0.0..=1.0, "");
+        number_f32(v, "outlier_margin", &mut self.outlier_margin, 0.0..=1.0, "m");
+        count_of(v, "holes", &mut self.holes, 0..=50);
+        number_f32(v, "hole_radius", &mut self.hole_radius, 0.005..=0.3, "m");
+        v.switch("holes_follow_surface", &mut self.holes_follow_surface);
+        count_of(v, "seed", &mut self.seed, 0..=1000);
+        v.switch("loop_clips", &mut self.loop_clips);
+        table(v, "actor", &mut self.actor);
     }
 }
 

@@ -13,6 +13,8 @@ pub mod motion;
 
 use glam::{Mat4, Quat, Vec3};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, number_f32};
 use tessera_core::{RigidPose, TriMesh};
 
 use crate::error::check_number;
@@ -20,25 +22,28 @@ use crate::extract::{Grid, extract_surface};
 use crate::{CaptureError, Motion};
 use body::{BONE_COUNT, Body, L_FOOT, L_SHIN, R_FOOT, R_SHIN};
 
-/// How the procedural actor is built and how it moves.
-#[derive(Debug, Clone, PartialEq)]
+/// How the procedural actor is built and how it moves (the `[actor]` table of
+/// [`crate::CaptureSettings`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ActorSettings {
     /// Grid spacing of the surface extraction, metres. Default 0.02, which gives triangles
     /// about 1 cm across (marching tetrahedra cut each grid cube in six), about 36 000 for a
     /// 1.8 m figure; halving it gives four times as many. Must be in \[0.003, 0.04\].
     pub resolution: f32,
-    /// Standing height of the figure, metres. Default 1.8.
+    /// Standing height of the figure, metres, above 0 and at most 100 (and at least 45
+    /// times the resolution). Default 1.8.
     pub height: f32,
     /// Blend radius of the smooth union between body parts, metres (for a 1.8 m figure; it
-    /// scales with the height). Default 0.03.
+    /// scales with the height), at least 0. Default 0.03.
     pub blend_radius: f32,
-    /// Width of the skinning weights' fall-off across a joint, metres. Default 0.025.
+    /// Width of the skinning weights' fall-off across a joint, metres, above 0. Default 0.025.
     pub skin_falloff: f32,
     /// Forward speed of the runner along +Z, metres per second; 0 runs on a treadmill.
     /// Default 3.0. The other motions stay in place.
     pub speed: f32,
-    /// Duration of one motion cycle, seconds. Default 0.84 (RUNNER: 3 cycles in 126 frames
-    /// at 50 fps).
+    /// Duration of one motion cycle, seconds, above 0. Default 0.84 (RUNNER: 3 cycles in
+    /// 126 frames at 50 fps).
     pub cycle: f32,
 }
 
@@ -56,7 +61,11 @@ impl Default for ActorSettings {
 }
 
 impl ActorSettings {
-    /// Checks every field, naming the first bad one.
+    /// Checks every field, naming the first bad one by its key in
+    /// [`crate::CaptureSettings`]' form (`actor.height`).
+    ///
+    /// # Errors
+    /// [`CaptureError::InvalidSetting`].
     pub fn validate(&self) -> Result<(), CaptureError> {
         let r = f64::from(self.resolution);
         if !(0.003..=0.04).contains(&r) {
@@ -85,6 +94,17 @@ impl ActorSettings {
         check_number("actor.skin_falloff", self.skin_falloff.into(), 0.0, true, "must be > 0")?;
         check_number("actor.speed", self.speed.into(), f64::NEG_INFINITY, true, "must be finite")?;
         check_number("actor.cycle", self.cycle.into(), 0.0, true, "must be a positive duration")
+    }
+}
+
+impl Walk for ActorSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        number_f32(v, "resolution", &mut self.resolution, 0.003..=0.04, "m");
+        number_f32(v, "height", &mut self.height, 0.5..=3.0, "m");
+        number_f32(v, "blend_radius", &mut self.blend_radius, 0.0..=0.1, "m");
+        number_f32(v, "skin_falloff", &mut self.skin_falloff, 0.005..=0.1, "m");
+        number_f32(v, "speed", &mut self.speed, 0.0..=10.0, "m/s");
+        number_f32(v, "cycle", &mut self.cycle, 0.2..=3.0, "s");
     }
 }
 
