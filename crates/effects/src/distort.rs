@@ -8,56 +8,229 @@
 //! space: a wave the performer runs through.
 
 use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
 use tessera_core::RigidPose;
+use tessera_core::settings::{SettingVisitor, Walk, choice_of, number_f32, table};
 use tessera_sim::SimWorld;
 
 use crate::error::{check, check_nonneg, check_time};
 use crate::{Effect, EffectContext, EffectError, Selection};
 
 /// The displacement field.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Its serde form is the distortion's `field` table, tagged by `kind`:
+/// `{ kind = "twist", origin, axis, rate }`, `{ kind = "wave", direction, amplitude,
+/// wavelength, speed }` or `{ kind = "inflate", center, factor }`. A missing field takes the
+/// value of [`DistortionField::twist_default`], [`DistortionField::wave_default`] or
+/// [`DistortionField::inflate_default`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum DistortionField {
     /// Cells turn about the line through `origin` along `axis` by `rate` radians per metre of
     /// height along the axis (measured from `origin`), turning with it.
     Twist {
-        /// A point of the axis, metres.
+        /// A point of the axis, metres (default the origin).
+        #[serde(default = "defaults::twist_origin")]
         origin: Vec3,
-        /// The axis direction (any length but zero).
+        /// The axis direction (any length but zero; default `[0, 1, 0]`).
+        #[serde(default = "defaults::twist_axis")]
         axis: Vec3,
-        /// Twist, radians per metre.
+        /// Twist, radians per metre, finite (default 1).
+        #[serde(default = "defaults::twist_rate")]
         rate: f32,
     },
     /// Cells are displaced by `amplitude * sin(2 pi (x . direction - speed t) / wavelength)`.
     Wave {
-        /// Direction the wave travels (any length but zero).
+        /// Direction the wave travels (any length but zero; default `[1, 0, 0]`).
+        #[serde(default = "defaults::wave_direction")]
         direction: Vec3,
         /// Displacement at the crest, metres (a vector: across the direction for a shear
-        /// wave, along it for a compression wave).
+        /// wave, along it for a compression wave; default `[0, 0.05, 0]`).
+        #[serde(default = "defaults::wave_amplitude")]
         amplitude: Vec3,
-        /// Wavelength, metres.
+        /// Wavelength, metres, `> 0` (default 0.5).
+        #[serde(default = "defaults::wave_wavelength")]
         wavelength: f32,
-        /// Speed of the crests, metres per second (0: a standing sine).
+        /// Speed of the crests, metres per second (0: a standing sine; default 1).
+        #[serde(default = "defaults::wave_speed")]
         speed: f32,
     },
-    /// Cells move away from `center` by `factor` times their distance to it: gaps open
-    /// between the cells (negative factors pull them together, overlapping).
+    /// Each cell moves away from `center` by `factor` times its distance to it, so distances
+    /// to the centre grow by the fraction `factor`: gaps open between the cells (negative
+    /// factors pull them together, overlapping; -1 collapses them onto the centre).
     Inflate {
-        /// The centre, metres.
+        /// The centre, metres (default the origin).
+        #[serde(default = "defaults::inflate_center")]
         center: Vec3,
-        /// Relative growth of distances (0.2 = 20% farther).
+        /// Relative growth of the distances to the centre, dimensionless, finite (default 0.2:
+        /// 20% farther; 1 doubles them).
+        #[serde(default = "defaults::inflate_factor")]
         factor: f32,
     },
 }
 
-impl Default for DistortionField {
-    /// A twist about the vertical axis through the origin, 1 radian per metre.
-    fn default() -> Self {
-        DistortionField::Twist { origin: Vec3::ZERO, axis: Vec3::Y, rate: 1.0 }
+/// The defaults of the fields of each [`DistortionField`] kind, in one place: serde, the
+/// `*_default` constructors and the walk (which puts a kind's default in place when the user
+/// picks it) all read them.
+mod defaults {
+    use glam::Vec3;
+
+    pub(super) fn twist_origin() -> Vec3 {
+        Vec3::ZERO
+    }
+    pub(super) fn twist_axis() -> Vec3 {
+        Vec3::Y
+    }
+    pub(super) fn twist_rate() -> f32 {
+        1.0
+    }
+    pub(super) fn wave_direction() -> Vec3 {
+        Vec3::X
+    }
+    pub(super) fn wave_amplitude() -> Vec3 {
+        Vec3::new(0.0, 0.05, 0.0)
+    }
+    pub(super) fn wave_wavelength() -> f32 {
+        0.5
+    }
+    pub(super) fn wave_speed() -> f32 {
+        1.0
+    }
+    pub(super) fn inflate_center() -> Vec3 {
+        Vec3::ZERO
+    }
+    pub(super) fn inflate_factor() -> f32 {
+        0.2
     }
 }
 
-/// Where the field is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+impl DistortionField {
+    /// The serde names of the kinds, in the order the walk's `kind` choice offers them.
+    pub const KINDS: [&'static str; 3] = ["twist", "wave", "inflate"];
+
+    /// A twist about the vertical axis through the origin, 1 radian per metre.
+    pub fn twist_default() -> Self {
+        DistortionField::Twist {
+            origin: defaults::twist_origin(),
+            axis: defaults::twist_axis(),
+            rate: defaults::twist_rate(),
+        }
+    }
+
+    /// A shear wave travelling along +X, 5 cm up at the crests, 0.5 m long, 1 m/s.
+    pub fn wave_default() -> Self {
+        DistortionField::Wave {
+            direction: defaults::wave_direction(),
+            amplitude: defaults::wave_amplitude(),
+            wavelength: defaults::wave_wavelength(),
+            speed: defaults::wave_speed(),
+        }
+    }
+
+    /// An inflation about the origin, distances 20% longer.
+    pub fn inflate_default() -> Self {
+        DistortionField::Inflate {
+            center: defaults::inflate_center(),
+            factor: defaults::inflate_factor(),
+        }
+    }
+
+    /// This field's kind, as in [`DistortionField::KINDS`] and its serde form.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            DistortionField::Twist { .. } => "twist",
+            DistortionField::Wave { .. } => "wave",
+            DistortionField::Inflate { .. } => "inflate",
+        }
+    }
+
+    /// The default field of the kind `kind` (`None` for a name not in
+    /// [`DistortionField::KINDS`]).
+    pub fn default_of(kind: &str) -> Option<Self> {
+        match kind {
+            "twist" => Some(DistortionField::twist_default()),
+            "wave" => Some(DistortionField::wave_default()),
+            "inflate" => Some(DistortionField::inflate_default()),
+            _ => None,
+        }
+    }
+
+    /// Checks the field's parameters; errors name them as `field.KEY`.
+    pub fn validate(&self, effect: &'static str) -> Result<(), EffectError> {
+        let vector = |ok: bool, name: &'static str, v: Vec3, expected: &'static str| {
+            check(ok, effect, name, v, expected)
+        };
+        let direction = |name: &'static str, v: Vec3| {
+            vector(v.is_finite() && v.length_squared() > 0.0, name, v, "a non-zero direction")
+        };
+        match *self {
+            DistortionField::Twist { origin, axis, rate } => {
+                vector(origin.is_finite(), "field.origin", origin, "finite, metres")?;
+                direction("field.axis", axis)?;
+                check(rate.is_finite(), effect, "field.rate", rate, "finite, radians per metre")
+            }
+            DistortionField::Wave { direction: d, amplitude, wavelength, speed } => {
+                direction("field.direction", d)?;
+                vector(amplitude.is_finite(), "field.amplitude", amplitude, "finite, metres")?;
+                check(
+                    wavelength.is_finite() && wavelength > 0.0,
+                    effect,
+                    "field.wavelength",
+                    wavelength,
+                    "positive and finite, metres",
+                )?;
+                check(speed.is_finite(), effect, "field.speed", speed, "finite, metres per second")
+            }
+            DistortionField::Inflate { center, factor } => {
+                vector(center.is_finite(), "field.center", center, "finite, metres")?;
+                check(factor.is_finite(), effect, "field.factor", factor, "finite")
+            }
+        }
+    }
+}
+
+impl Default for DistortionField {
+    /// [`DistortionField::twist_default`].
+    fn default() -> Self {
+        DistortionField::twist_default()
+    }
+}
+
+/// The kind as a choice over [`DistortionField::KINDS`] (picking another kind puts that kind's
+/// default in place), then the kind's fields.
+impl Walk for DistortionField {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        let before = DistortionField::KINDS.iter().position(|&k| k == self.kind()).unwrap_or(0);
+        let mut kind = before;
+        v.choice("kind", &mut kind, &DistortionField::KINDS);
+        if kind != before
+            && let Some(f) = DistortionField::KINDS.get(kind).and_then(|k| Self::default_of(k))
+        {
+            *self = f;
+        }
+        match self {
+            DistortionField::Twist { origin, axis, rate } => {
+                v.vector("origin", origin, -2.0..=2.0);
+                v.vector("axis", axis, -1.0..=1.0);
+                number_f32(v, "rate", rate, -10.0..=10.0, "rad/m");
+            }
+            DistortionField::Wave { direction, amplitude, wavelength, speed } => {
+                v.vector("direction", direction, -1.0..=1.0);
+                v.vector("amplitude", amplitude, -0.5..=0.5);
+                number_f32(v, "wavelength", wavelength, 0.05..=3.0, "m");
+                number_f32(v, "speed", speed, -5.0..=5.0, "m/s");
+            }
+            DistortionField::Inflate { center, factor } => {
+                v.vector("center", center, -2.0..=2.0);
+                number_f32(v, "factor", factor, -0.5..=2.0, "");
+            }
+        }
+    }
+}
+
+/// Where the field is evaluated (serde: `"rest"`, `"world"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum DistortionSpace {
     /// On the template, riding with the body (default).
     #[default]
@@ -66,20 +239,23 @@ pub enum DistortionSpace {
     World,
 }
 
-/// Settings of [`Distortion`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`Distortion`]. The serde form is the scene file's `kind = "distortion"` table;
+/// missing keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DistortionSettings {
-    /// The field (default a twist of 1 rad/m about +Y through the origin).
+    /// The field, the `field` table (default a twist of 1 rad/m about +Y through the origin).
     pub field: DistortionField,
     /// Where it is evaluated (default the rest frame).
     pub space: DistortionSpace,
-    /// Multiplies the field (default 1).
+    /// Multiplies the field, dimensionless, finite (default 1; negative reverses it).
     pub strength: f32,
     /// When it starts, seconds (default 0).
     pub start_time: f64,
-    /// It grows from nothing to full strength over this, seconds (default 0.5; 0 = at once).
+    /// It grows from nothing to full strength over this, seconds, `>= 0` (default 0.5; 0 =
+    /// at once).
     pub ramp: f64,
-    /// The cells distorted (default all).
+    /// The cells distorted (default all, in the rest frame).
     pub cells: Selection,
 }
 
@@ -102,30 +278,8 @@ impl DistortionSettings {
         check(self.strength.is_finite(), "distortion", "strength", self.strength, "finite")?;
         check_time("distortion", "start_time", self.start_time)?;
         check_nonneg("distortion", "ramp", self.ramp, false)?;
-        let ok = match self.field {
-            DistortionField::Twist { origin, axis, rate } => {
-                origin.is_finite()
-                    && axis.is_finite()
-                    && axis.length_squared() > 0.0
-                    && rate.is_finite()
-            }
-            DistortionField::Wave { direction, amplitude, wavelength, speed } => {
-                direction.is_finite()
-                    && direction.length_squared() > 0.0
-                    && amplitude.is_finite()
-                    && wavelength.is_finite()
-                    && wavelength > 0.0
-                    && speed.is_finite()
-            }
-            DistortionField::Inflate { center, factor } => center.is_finite() && factor.is_finite(),
-        };
-        check(
-            ok,
-            "distortion",
-            "field",
-            format!("{:?}", self.field),
-            "finite values, non-zero directions and a positive wavelength",
-        )
+        self.field.validate("distortion")?;
+        self.cells.validate_in("distortion", "cells")
     }
 
     /// The field's weight at time `t` (strength times the ramp).
@@ -157,6 +311,22 @@ impl DistortionSettings {
                 RigidPose::from_translation((p - center) * (factor * w))
             }
         }
+    }
+}
+
+impl Walk for DistortionSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        table(v, "field", &mut self.field);
+        choice_of(
+            v,
+            "space",
+            &mut self.space,
+            &[("rest", DistortionSpace::Rest), ("world", DistortionSpace::World)],
+        );
+        number_f32(v, "strength", &mut self.strength, -5.0..=5.0, "");
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        v.number("ramp", &mut self.ramp, 0.0..=5.0, "s");
+        table(v, "cells", &mut self.cells);
     }
 }
 

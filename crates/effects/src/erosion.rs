@@ -2,29 +2,34 @@
 //! proportional to its depth on the template, so the shape erodes from the outside in (or,
 //! reversed, from the core out).
 
+use serde::{Deserialize, Serialize};
 use tessera_core::Rng;
+use tessera_core::settings::{SettingVisitor, Walk, count_of, table};
 use tessera_sim::SimWorld;
 
 use crate::error::{check_nonneg, check_time};
 use crate::{Effect, EffectContext, EffectError, Selection};
 
-/// Settings of [`Erosion`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`Erosion`]. The serde form is the scene file's `kind = "erosion"` table;
+/// missing keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ErosionSettings {
     /// When the erosion front starts, seconds on the tracks' clock (default 0: the first
     /// frame). Cells at depth 0 (or the deepest cells, reversed) go then.
     pub start_time: f64,
-    /// Speed of the erosion front, metres of depth per second (default 0.1: a 20 cm thick
-    /// torso is eaten to its core, 10 cm deep, in one second).
+    /// Speed of the erosion front, metres of depth per second, `> 0` (default 0.1: a 20 cm
+    /// thick torso is eaten to its core, 10 cm deep, in one second).
     pub speed: f64,
     /// Erode from the core out instead (default false): the deepest cells go first.
     pub reverse: bool,
-    /// Random spread of each cell's release time, seconds (default 0: exactly by depth).
+    /// Random spread of each cell's release time, seconds, `>= 0` (default 0: exactly by
+    /// depth).
     /// Each cell is delayed by a uniform draw in \[0, jitter).
     pub jitter: f64,
-    /// Seed of the jitter (default 1).
+    /// Seed of the jitter, any whole number (default 1).
     pub seed: u64,
-    /// The cells that erode (default all); the others stay attached.
+    /// The cells that erode (default all, in the rest frame); the others stay attached.
     pub cells: Selection,
 }
 
@@ -46,7 +51,8 @@ impl ErosionSettings {
     pub fn validate(&self) -> Result<(), EffectError> {
         check_time("erosion", "start_time", self.start_time)?;
         check_nonneg("erosion", "speed", self.speed, true)?;
-        check_nonneg("erosion", "jitter", self.jitter, false)
+        check_nonneg("erosion", "jitter", self.jitter, false)?;
+        self.cells.validate_in("erosion", "cells")
     }
 
     /// Each cell's release time, seconds (`None` for cells not selected), from the depths of
@@ -69,6 +75,17 @@ impl ErosionSettings {
                 })
             })
             .collect()
+    }
+}
+
+impl Walk for ErosionSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        v.number("speed", &mut self.speed, 0.0..=1.0, "m/s");
+        v.switch("reverse", &mut self.reverse);
+        v.number("jitter", &mut self.jitter, 0.0..=2.0, "s");
+        count_of(v, "seed", &mut self.seed, 0..=1000);
+        table(v, "cells", &mut self.cells);
     }
 }
 

@@ -14,23 +14,28 @@
 //! [`CollisionSettings::attached_vs_ground`](tessera_sim::CollisionSettings::attached_vs_ground)
 //! is set: without it, sagging feet sink into the floor; with it, the shape settles onto them.
 
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, number_f32, table};
 use tessera_sim::SimWorld;
 
 use crate::error::{check, check_nonneg, check_time};
 use crate::{Effect, EffectContext, EffectError, Selection};
 
-/// Settings of [`GravityPull`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`GravityPull`]. The serde form is the scene file's `kind = "gravity_pull"`
+/// table; missing keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GravityPullSettings {
     /// When the recall starts to weaken, seconds (default 0).
     pub start_time: f64,
-    /// How long it takes to reach `final_scale`, seconds (default 2).
+    /// How long it takes to reach `final_scale`, seconds, `>= 0` (default 2; 0 = at once).
     pub duration: f64,
-    /// Recall strength at the end, a multiple of the stiffness in (0, 1] (default 0.05: with
+    /// Recall strength at the end, a multiple of the stiffness in (0, 1], dimensionless
+    /// (default 0.05: with
     /// the default 10 Hz recall at 60 Hz a cell then hangs about 7 cm low; 0.01 gives about
     /// 30 cm, a slump).
     pub final_scale: f32,
-    /// The cells that sag (default all).
+    /// The cells that sag (default all, in the rest frame).
     pub cells: Selection,
 }
 
@@ -56,7 +61,8 @@ impl GravityPullSettings {
             "final_scale",
             self.final_scale,
             "in (0, 1]",
-        )
+        )?;
+        self.cells.validate_in("gravity_pull", "cells")
     }
 
     /// The recall scale at time `t`, seconds.
@@ -70,6 +76,15 @@ impl GravityPullSettings {
         } as f32;
         let f = self.final_scale;
         f / (f + p * (1.0 - f))
+    }
+}
+
+impl Walk for GravityPullSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        v.number("duration", &mut self.duration, 0.0..=10.0, "s");
+        number_f32(v, "final_scale", &mut self.final_scale, 0.001..=1.0, "");
+        table(v, "cells", &mut self.cells);
     }
 }
 

@@ -27,15 +27,18 @@
 //! cell count. With a held source and a threshold of half the source temperature, the release
 //! front of a flat source is at about `sqrt(D t)` metres after `t` seconds.
 
+use serde::{Deserialize, Serialize};
 use tessera_core::Adjacency;
+use tessera_core::settings::{SettingVisitor, Walk, choice_of, table};
 use tessera_sim::SimWorld;
 
 use crate::error::{check, check_nonneg, check_time};
 use crate::select::{Region, Selection};
 use crate::{Effect, EffectContext, EffectError};
 
-/// Edge weights of the Laplacian.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Edge weights of the Laplacian (serde: `"combinatorial"`, `"facet_area"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum HeatWeighting {
     /// Every shared facet counts 1 (the paper's combinatorial Laplacian; default).
     #[default]
@@ -279,33 +282,40 @@ impl HeatKernel {
     }
 }
 
-/// Settings of [`HeatDiffusion`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`HeatDiffusion`]. The serde form is the scene file's `kind = "heat"` table;
+/// missing keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct HeatSettings {
-    /// The cells heated at the start (default the top 10% of the shape along +Y, the head:
-    /// the paper's example).
+    /// The cells heated at the start (default the top 10% of the shape along +Y in the rest
+    /// frame, the head: the paper's example). It must select at least one cell.
     pub source: Selection,
-    /// Temperature of the source cells, dimensionless (default 1); every other cell starts at 0.
+    /// Temperature of the source cells, dimensionless, finite (default 1); every other cell
+    /// starts at 0.
     pub source_temperature: f64,
     /// Whether the source cells are held at their temperature (default true: a fire that
     /// keeps burning, so the release front keeps advancing). False is the paper's one-off
     /// initial distribution, which spreads and cools: releases stop once every cell is below
     /// the threshold.
     pub hold_source: bool,
-    /// A cell is released when its temperature reaches this (default 0.5).
+    /// A cell is released when its temperature reaches this, dimensionless (the source's
+    /// temperature is the scale), finite (default 0.5).
     pub threshold: f64,
-    /// Diffusivity, square metres per second (default 0.05: the front of a held flat source
-    /// is about 0.22 m away after 1 s, 0.5 m after 5 s, 1.7 m after 56 s). Scales the graph
-    /// time by `1 / cell_size^2` (module docs).
+    /// Diffusivity `D`, square metres per second, `>= 0` (default 0.05: the front of a held
+    /// flat source is about `sqrt(D t)` away, 0.22 m after 1 s, 0.5 m after 5 s, 1.7 m after
+    /// 56 s). Each step of `dt` seconds applies the graph time `D dt / cell_size^2`, so the
+    /// spread in metres does not depend on the cell count (module docs).
     pub diffusivity: f64,
     /// When the heat starts to spread, seconds (default 0). It starts at the first step at or
     /// after this time; before it, nothing happens.
     pub start_time: f64,
     /// Edge weights (default combinatorial, as in the paper).
     pub weighting: HeatWeighting,
-    /// Truncation of the Chebyshev series, relative (default 1e-12).
+    /// Truncation of the Chebyshev series, relative to the temperatures' norm, in (0, 1)
+    /// (default 1e-12).
     pub tolerance: f64,
-    /// The cells that may be released (default all). Heat still flows through the others.
+    /// The cells that may be released (default all, in the rest frame). Heat still flows
+    /// through the others.
     pub cells: Selection,
 }
 
@@ -344,7 +354,31 @@ impl HeatSettings {
             "tolerance",
             self.tolerance,
             "in (0, 1)",
-        )
+        )?;
+        self.source.validate_in("heat", "source")?;
+        self.cells.validate_in("heat", "cells")
+    }
+}
+
+impl Walk for HeatSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        table(v, "source", &mut self.source);
+        v.number("source_temperature", &mut self.source_temperature, 0.0..=5.0, "");
+        v.switch("hold_source", &mut self.hold_source);
+        v.number("threshold", &mut self.threshold, 0.0..=2.0, "");
+        v.number("diffusivity", &mut self.diffusivity, 0.0..=0.5, "m²/s");
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        choice_of(
+            v,
+            "weighting",
+            &mut self.weighting,
+            &[
+                ("combinatorial", HeatWeighting::Combinatorial),
+                ("facet_area", HeatWeighting::FacetArea),
+            ],
+        );
+        v.number("tolerance", &mut self.tolerance, 1e-15..=1e-3, "");
+        table(v, "cells", &mut self.cells);
     }
 }
 

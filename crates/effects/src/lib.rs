@@ -28,7 +28,10 @@
 //!
 //! Every effect takes its cells as a [`Selection`] ([`Region`]: box, sphere, half-space, top
 //! of the shape, depth range, boundary, list, and their combinations). Settings are plain data
-//! with documented defaults; [`EffectSettings`] lists them all for scene files.
+//! and the one description of each setting: every field's doc gives its unit and default, and
+//! each settings type has `Default`, a `validate()` whose errors name the field by its key, a
+//! serde form that is the scene file's, and a [`Walk`](tessera_core::settings::Walk) that shows
+//! every key of that form to a panel. [`EffectSettings`] lists them all, tagged by `kind`.
 //!
 //! ```
 //! use tessera_effects::{

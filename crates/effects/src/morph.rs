@@ -46,6 +46,8 @@
 //! only meet props and released cells.
 
 use glam::{DVec3, Vec3};
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, choice_of};
 use tessera_core::{CellTracks, RigidPose, Tessellation, TriMesh};
 use tessera_sim::{AcquiredMotion, CopySpec, SimWorld};
 
@@ -53,8 +55,9 @@ use crate::error::{check, check_nonneg, check_time};
 use crate::hull::convex_hull;
 use crate::{Effect, EffectContext, EffectError, EffectOutputs};
 
-/// What to do with source cells beyond the target's count.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// What to do with source cells beyond the target's count (serde: `"share"`, `"vanish"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Surplus {
     /// Several source cells share one target cell (default).
     #[default]
@@ -64,8 +67,9 @@ pub enum Surplus {
     Vanish,
 }
 
-/// What to do with target cells beyond the source's count.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// What to do with target cells beyond the source's count (serde: `"duplicate"`, `"leave"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Deficit {
     /// Copies of source cells fill them (default).
     #[default]
@@ -74,8 +78,9 @@ pub enum Deficit {
     Leave,
 }
 
-/// The time curve of each cell's morph.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// The time curve of each cell's morph (serde: `"linear"`, `"smooth"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Easing {
     /// Constant speed.
     Linear,
@@ -95,18 +100,21 @@ impl Easing {
     }
 }
 
-/// Settings of [`Morph`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`Morph`]. The serde form is the scene file's `kind = "morph"` table; missing
+/// keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MorphSettings {
     /// When the first cell starts to morph, seconds (default 0.5).
     pub start_time: f64,
-    /// Time from the first cell's start to the last one's, seconds (default 1).
+    /// Time from the first cell's start to the last one's, seconds, `>= 0` (default 1).
     pub spread: f64,
-    /// How long each cell takes, seconds (default 0.5).
+    /// How long each cell takes, seconds, `>= 0` (default 0.5).
     pub duration: f64,
-    /// The target performance is sampled at the shot's time plus this, seconds (default 0).
+    /// The target performance is sampled at the shot's time plus this, seconds, finite
+    /// (default 0).
     pub target_time_offset: f64,
-    /// The target performance is moved by this, metres (default zero).
+    /// The target performance is moved by this, metres, finite (default zero).
     pub target_offset: Vec3,
     /// Source cells beyond the target's count (default share).
     pub surplus: Surplus,
@@ -145,6 +153,22 @@ impl MorphSettings {
             self.target_offset,
             "finite",
         )
+    }
+}
+
+impl Walk for MorphSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        v.number("spread", &mut self.spread, 0.0..=5.0, "s");
+        v.number("duration", &mut self.duration, 0.0..=3.0, "s");
+        v.number("target_time_offset", &mut self.target_time_offset, -3.0..=3.0, "s");
+        v.vector("target_offset", &mut self.target_offset, -3.0..=3.0);
+        let surplus = [("share", Surplus::Share), ("vanish", Surplus::Vanish)];
+        choice_of(v, "surplus", &mut self.surplus, &surplus);
+        let deficit = [("duplicate", Deficit::Duplicate), ("leave", Deficit::Leave)];
+        choice_of(v, "deficit", &mut self.deficit, &deficit);
+        let easing = [("linear", Easing::Linear), ("smooth", Easing::Smooth)];
+        choice_of(v, "easing", &mut self.easing, &easing);
     }
 }
 

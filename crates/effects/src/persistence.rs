@@ -14,13 +14,16 @@
 //! however long the shot. Ghost cells collide with the ground, props and each other's fallen
 //! cells, never with the performer ([`tessera_sim::CollisionSettings::copies_vs_cells`]).
 
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, choice_of, count_of, optional_f64, table};
 use tessera_sim::{CopySpec, SimWorld};
 
 use crate::error::{check, check_nonneg, check_time};
 use crate::{Effect, EffectContext, EffectError, Selection};
 
-/// What happens to a ghost's cells as it erodes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// What happens to a ghost's cells as it erodes (serde: `"vanish"`, `"fall"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum GhostErosion {
     /// They vanish (default).
     #[default]
@@ -30,28 +33,31 @@ pub enum GhostErosion {
     Fall,
 }
 
-/// Settings of [`TimePersistence`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`TimePersistence`]. The serde form is the scene file's `kind = "persistence"`
+/// table; missing keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PersistenceSettings {
     /// When the first ghost is spawned, seconds (default 0).
     pub start_time: f64,
-    /// Time between two ghosts, seconds (default 0.25).
+    /// Time between two ghosts, seconds, `> 0` (default 0.25).
     pub interval: f64,
-    /// No ghost is spawned after this, seconds (default `None`: until the end).
+    /// No ghost is spawned after this, seconds (default `None`, `"off"`: until the end).
+    #[serde(with = "tessera_core::settings::off_or")]
     pub end_time: Option<f64>,
-    /// How long a ghost lives, seconds (default 1).
+    /// How long a ghost lives, seconds, `> 0` (default 1).
     pub lifetime: f64,
-    /// How fast a ghost's motion slows down, 1/s (default 2: it plays half a second of motion
-    /// in all; 0 keeps the performer's speed).
+    /// How fast a ghost's motion slows down, 1/s, `>= 0` (default 2: it plays half a second
+    /// of motion in all; 0 keeps the performer's speed).
     pub deceleration: f64,
-    /// Fraction of the lifetime after which the ghost starts to erode, in \[0, 1\] (default
-    /// 0.3).
+    /// Fraction of the lifetime after which the ghost starts to erode, in \[0, 1\],
+    /// dimensionless (default 0.3).
     pub erosion_start: f64,
     /// What eroded cells do (default vanish).
     pub erosion: GhostErosion,
-    /// Most ghosts alive at once (default 4).
+    /// Most ghosts alive at once, 1 to 64 (default 4).
     pub max_copies: usize,
-    /// The cells copied (default all).
+    /// The cells copied (default all, in the rest frame).
     pub cells: Selection,
 }
 
@@ -89,7 +95,8 @@ impl PersistenceSettings {
             self.erosion_start,
             "a fraction in [0, 1]",
         )?;
-        check((1..=64).contains(&self.max_copies), e, "max_copies", self.max_copies, "1 to 64")
+        check((1..=64).contains(&self.max_copies), e, "max_copies", self.max_copies, "1 to 64")?;
+        self.cells.validate_in(e, "cells")
     }
 
     /// The motion time a ghost born at `born` plays at time `t`.
@@ -100,6 +107,25 @@ impl PersistenceSettings {
         } else {
             t
         }
+    }
+}
+
+impl Walk for PersistenceSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        v.number("interval", &mut self.interval, 0.02..=2.0, "s");
+        optional_f64(v, "end_time", &mut self.end_time, 2.0, 0.0..=10.0, "s");
+        v.number("lifetime", &mut self.lifetime, 0.05..=5.0, "s");
+        v.number("deceleration", &mut self.deceleration, 0.0..=10.0, "1/s");
+        v.number("erosion_start", &mut self.erosion_start, 0.0..=1.0, "");
+        choice_of(
+            v,
+            "erosion",
+            &mut self.erosion,
+            &[("vanish", GhostErosion::Vanish), ("fall", GhostErosion::Fall)],
+        );
+        count_of(v, "max_copies", &mut self.max_copies, 1..=16);
+        table(v, "cells", &mut self.cells);
     }
 }
 

@@ -8,13 +8,17 @@
 //! ramp is over, so it does not jam in the pile it leaves. Cells released after `start_time`
 //! stay released (stack a second reassembly with a later start to bring them back too).
 
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, choice_of, number_f32, table};
 use tessera_sim::SimWorld;
 
 use crate::error::{check, check_nonneg, check_time};
 use crate::{Effect, EffectContext, EffectError, Selection};
 
-/// In which order released cells come back.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// In which order released cells come back (serde: `"inside_out"`, `"outside_in"`,
+/// `"last_released_first"`, `"first_released_first"`, `"nearest"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ReassemblyOrder {
     /// Deepest cells first, the surface last: the shape rebuilds from its core (default).
     #[default]
@@ -29,24 +33,27 @@ pub enum ReassemblyOrder {
     Nearest,
 }
 
-/// Settings of [`Reassembly`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`Reassembly`]. The serde form is the scene file's `kind = "reassembly"` table;
+/// missing keys keep their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ReassemblySettings {
     /// When the cells start to come back, seconds (default 1).
     pub start_time: f64,
-    /// The reattachment times are spread evenly over this, seconds (default 1; 0 = all at
-    /// once).
+    /// The reattachment times are spread evenly over this, seconds, `>= 0` (default 1; 0 =
+    /// all at once).
     pub spread: f64,
-    /// A reattached cell's recall grows to full strength over this, seconds (default 0.5).
+    /// A reattached cell's recall grows to full strength over this, seconds, `>= 0` (default
+    /// 0.5).
     pub ramp: f64,
-    /// Recall strength when a cell is reattached, a multiple of the stiffness in (0, 1]
-    /// (default 0.05).
+    /// Recall strength when a cell is reattached, a multiple of the stiffness in (0, 1],
+    /// dimensionless (default 0.05).
     pub initial_scale: f32,
     /// Whether returning cells pass through the others until they are back (default true).
     pub pass_through: bool,
     /// Order of return (default inside-out).
     pub order: ReassemblyOrder,
-    /// The cells that come back (default all).
+    /// The cells that come back (default all, in the rest frame).
     pub cells: Selection,
 }
 
@@ -76,7 +83,31 @@ impl ReassemblySettings {
             "initial_scale",
             self.initial_scale,
             "in (0, 1]",
-        )
+        )?;
+        self.cells.validate_in("reassembly", "cells")
+    }
+}
+
+impl Walk for ReassemblySettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        v.number("spread", &mut self.spread, 0.0..=5.0, "s");
+        v.number("ramp", &mut self.ramp, 0.0..=5.0, "s");
+        number_f32(v, "initial_scale", &mut self.initial_scale, 0.001..=1.0, "");
+        v.switch("pass_through", &mut self.pass_through);
+        choice_of(
+            v,
+            "order",
+            &mut self.order,
+            &[
+                ("inside_out", ReassemblyOrder::InsideOut),
+                ("outside_in", ReassemblyOrder::OutsideIn),
+                ("last_released_first", ReassemblyOrder::LastReleasedFirst),
+                ("first_released_first", ReassemblyOrder::FirstReleasedFirst),
+                ("nearest", ReassemblyOrder::Nearest),
+            ],
+        );
+        table(v, "cells", &mut self.cells);
     }
 }
 

@@ -24,25 +24,40 @@
 //! tears a bond within the window (it gives 1 m/s in 0.1 s), so a hole does not unzip the
 //! whole shape.
 
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk, count_of, number_f32, optional_f32, table};
 use tessera_sim::SimWorld;
 
 use crate::error::{check, check_nonneg, check_time};
 use crate::{Effect, EffectContext, EffectError, Selection};
 
-/// Glue between neighbouring cells (see the module docs).
-#[derive(Debug, Clone, PartialEq)]
+/// Glue between neighbouring cells (see the module docs): the rupture's `glue` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GlueSettings {
     /// Whether torn-off cells drag their neighbours (default false).
     pub enabled: bool,
-    /// Speed at which two bonded cells moving apart tear their bond, m/s (default 1.5).
+    /// Speed at which two bonded cells moving apart tear their bond, m/s, `>= 0` (default
+    /// 1.5).
     pub tear_speed: f32,
-    /// Fraction of the velocity difference a torn-off neighbour is given, in \[0, 1\]
-    /// (default 0.5).
+    /// Fraction of the velocity difference a torn-off neighbour is given, in \[0, 1\],
+    /// dimensionless (default 0.5).
     pub carry: f32,
-    /// How long after its release a cell still drags its neighbours, seconds (default 0.1).
+    /// How long after its release a cell still drags its neighbours, seconds, `>= 0` (default
+    /// 0.1).
     pub window: f64,
-    /// How many steps a tear travels from the cell that was hit (default 3).
+    /// How many steps a tear travels from the cell that was hit, 0 to 1000 (default 3).
     pub generations: u32,
+}
+
+impl Walk for GlueSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        v.switch("enabled", &mut self.enabled);
+        number_f32(v, "tear_speed", &mut self.tear_speed, 0.0..=10.0, "m/s");
+        number_f32(v, "carry", &mut self.carry, 0.0..=1.0, "");
+        v.number("window", &mut self.window, 0.0..=1.0, "s");
+        count_of(v, "generations", &mut self.generations, 0..=10);
+    }
 }
 
 impl Default for GlueSettings {
@@ -51,20 +66,24 @@ impl Default for GlueSettings {
     }
 }
 
-/// Settings of [`Rupture`].
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`Rupture`]. The serde form is the scene file's `kind = "rupture"` table;
+/// missing keys keep their defaults, and an optional threshold is turned off with `"off"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RuptureSettings {
-    /// A cell is released when its recall force per unit mass passes this, m/s^2 (default
-    /// 40, about 4 g). `None`: the recall force never releases.
+    /// A cell is released when its recall force per unit mass passes this, m/s^2, `>= 0`
+    /// (default 40, about 4 g). `None` (`"off"` in a file): the recall force never releases.
+    #[serde(with = "tessera_core::settings::off_or")]
     pub recall_threshold: Option<f32>,
-    /// A cell is released when the contact forces on it per unit mass pass this, m/s^2
-    /// (default `None`: off). Attached cells only touch props and released cells.
+    /// A cell is released when the contact forces on it per unit mass pass this, m/s^2,
+    /// `>= 0` (default `None`, `"off"`). Attached cells only touch props and released cells.
+    #[serde(with = "tessera_core::settings::off_or")]
     pub contact_threshold: Option<f32>,
     /// Rupture is armed from this time on, seconds (default 0).
     pub start_time: f64,
-    /// Glue between neighbours (default off).
+    /// Glue between neighbours, the `glue` table (default off).
     pub glue: GlueSettings,
-    /// The cells that may rupture (default all).
+    /// The cells that may rupture (default all, in the rest frame).
     pub cells: Selection,
 }
 
@@ -102,7 +121,20 @@ impl RuptureSettings {
             "a fraction in [0, 1]",
         )?;
         check_nonneg("rupture", "glue.window", g.window, false)?;
-        check(g.generations <= 1000, "rupture", "glue.generations", g.generations, "0 to 1000")
+        check(g.generations <= 1000, "rupture", "glue.generations", g.generations, "0 to 1000")?;
+        self.cells.validate_in("rupture", "cells")
+    }
+}
+
+impl Walk for RuptureSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        let t = &mut self.recall_threshold;
+        optional_f32(v, "recall_threshold", t, 40.0, 1.0..=400.0, "m/s²");
+        let t = &mut self.contact_threshold;
+        optional_f32(v, "contact_threshold", t, 100.0, 1.0..=2000.0, "m/s²");
+        v.number("start_time", &mut self.start_time, 0.0..=5.0, "s");
+        table(v, "glue", &mut self.glue);
+        table(v, "cells", &mut self.cells);
     }
 }
 

@@ -1,6 +1,8 @@
 //! Effects described as plain data, for scene files: one enum over every effect's settings,
 //! and the stack built from a list of them.
 
+use serde::{Deserialize, Serialize};
+use tessera_core::settings::{SettingVisitor, Walk};
 use tessera_core::{CellTracks, Tessellation};
 
 use crate::{
@@ -10,7 +12,13 @@ use crate::{
 };
 
 /// One effect and its settings.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Its serde form is a table tagged by `kind` (`erosion`, `rupture`, `heat`, `gravity_pull`,
+/// `persistence`, `distortion`, `reassembly`, `morph`) with the effect's settings beside it, as
+/// a scene file writes it: `[[effects]]`, `kind = "erosion"`, `speed = 0.05`. Missing keys keep
+/// their defaults; unknown keys are errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EffectSettings {
     /// [`Rupture`].
     Rupture(RuptureSettings),
@@ -78,6 +86,39 @@ impl EffectSettings {
             EffectSettings::Distortion(s) => Box::new(Distortion::new(s.clone())?),
             EffectSettings::Reassembly(s) => Box::new(Reassembly::new(s.clone())?),
         })
+    }
+}
+
+/// The variant's settings (the effect's `kind` is not a setting of the walk: changing it
+/// makes another effect).
+impl Walk for EffectSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        match self {
+            EffectSettings::Rupture(s) => s.walk(v),
+            EffectSettings::Heat(s) => s.walk(v),
+            EffectSettings::Erosion(s) => s.walk(v),
+            EffectSettings::Persistence(s) => s.walk(v),
+            EffectSettings::Morph(s) => s.walk(v),
+            EffectSettings::GravityPull(s) => s.walk(v),
+            EffectSettings::Distortion(s) => s.walk(v),
+            EffectSettings::Reassembly(s) => s.walk(v),
+        }
+    }
+}
+
+impl EffectSettings {
+    /// Checks the settings of the variant (`validate()` of its settings type).
+    pub fn validate(&self) -> Result<(), EffectError> {
+        match self {
+            EffectSettings::Rupture(s) => s.validate(),
+            EffectSettings::Heat(s) => s.validate(),
+            EffectSettings::Erosion(s) => s.validate(),
+            EffectSettings::Persistence(s) => s.validate(),
+            EffectSettings::Morph(s) => s.validate(),
+            EffectSettings::GravityPull(s) => s.validate(),
+            EffectSettings::Distortion(s) => s.validate(),
+            EffectSettings::Reassembly(s) => s.validate(),
+        }
     }
 }
 
