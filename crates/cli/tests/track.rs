@@ -63,6 +63,13 @@ fn capture_track_and_evaluate() {
 
     let out = tessera(d, &["eval-track", "run/run.tracks", "--curve"]);
     assert!(text(&out).contains("drift") && text(&out).contains("stretch"), "{}", text(&out));
+
+    // `tessera info` reads track files.
+    let out = tessera(d, &["info", "run/run.tracks"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let info = text(&out);
+    assert!(info.contains("tracks: 400 cells"), "{info}");
+    assert!(info.contains("frames: 4 ") && info.contains("fitted 3"), "{info}");
 }
 
 #[test]
@@ -73,6 +80,9 @@ fn bad_input_is_reported() {
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     std::fs::write(d.join("bad.tracks"), b"TSRTRACK but cut short").unwrap();
     let out = tessera(d, &["eval-track", "bad.tracks", "--template", "t.ply", "--capture", "."]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("bad.tracks"), "{}", text(&out));
+    let out = tessera(d, &["info", "bad.tracks"]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("bad.tracks"), "{}", text(&out));
 }

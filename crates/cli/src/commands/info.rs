@@ -14,7 +14,8 @@ use super::{Context, bad_input};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// A mesh or point cloud (.ply, .obj, .off), a glTF file (.glb, .gltf), a tessellation
-    /// PLY, a capture's capture.json or folder, or a frame pattern (dir/frame.####.ply).
+    /// PLY, a track file (.tracks), a capture's capture.json or folder, or a frame pattern
+    /// (dir/frame.####.ply).
     pub file: String,
 }
 
@@ -44,6 +45,11 @@ pub fn describe(input: &str) -> Result<Vec<String>> {
     }
     if !path.exists() {
         return Err(bad_input(format!("{input}: no such file or directory")));
+    }
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("tracks")) {
+        let mut lines = vec![format!("{input}:")];
+        lines.extend(describe_tracks(&tessera_io::read_tracks(path)?));
+        return Ok(lines);
     }
     let format = FileFormat::of_path(path)?;
     let mut lines = vec![format!("{input}:")];
@@ -181,6 +187,47 @@ fn describe_gltf(path: &Path) -> Result<Vec<String>> {
         ));
     }
     Ok(lines)
+}
+
+/// Lines describing a track file: cells, frames, the template, how the frames were fitted.
+pub fn describe_tracks(record: &tessera_io::TrackRecord) -> Vec<String> {
+    let t = &record.tracks;
+    let frames = t.frame_count();
+    let range = match (t.stamps.first(), t.stamps.last()) {
+        (Some(a), Some(b)) => {
+            format!("{}..{}, {:.3} s to {:.3} s", a.number, b.number, a.time, b.time)
+        }
+        _ => "none".into(),
+    };
+    let status = |code: u8| record.frame_status.iter().filter(|&&s| s == code).count();
+    let template = t.stamps.get(record.template_index).map_or("?".into(), |s| s.number.to_string());
+    let patches = record.cell_patch.iter().copied().max().map_or(0, |p| p as usize + 1);
+    let median = |v: &[f32]| {
+        let mut v: Vec<f32> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        v.sort_by(f32::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let mm = |x: Option<f32>| x.map_or("?".into(), |x| format!("{:.2} mm", x * 1000.0));
+    let mut lines = vec![
+        format!("  tracks: {} cells, {} patches", t.cell_count, patches),
+        format!("  frames: {frames} ({range}) at {} fps, template frame {template}", t.fps),
+        format!(
+            "  fitted {}, skipped {}, pending {} (and the template)",
+            status(1),
+            status(2),
+            status(3)
+        ),
+        format!(
+            "  median surface RMS {}, inner RMS {}, cell fit error {}",
+            mm(median(&record.frame_surface_rms)),
+            mm(median(&record.frame_inner_rms)),
+            mm(median(&record.cell_error))
+        ),
+    ];
+    for line in record.info.lines().filter(|l| !l.trim().is_empty()) {
+        lines.push(format!("  {line}"));
+    }
+    lines
 }
 
 fn describe_capture(meta: &Path) -> Result<Vec<String>> {
