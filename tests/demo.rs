@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use tessera_core::{CellState, SimRecording};
+use tessera_effects::{EffectSettings, ErosionSettings, RuptureSettings};
 use tessera_pipeline::cache::{Cache, Lookup};
-use tessera_pipeline::scene::{EffectSection, ErosionSection, RuptureSection};
 use tessera_pipeline::{
     PipelineError, Progress, RunOptions, RunReport, Scene, Stage, StageStatus, run_scene,
 };
@@ -23,19 +23,20 @@ use vat_decode::Vat;
 /// The reduced demo: small and quick, the same stages and outputs as `tessera demo`.
 fn small_scene(out: &Path) -> Scene {
     let mut s = Scene::demo("1-6", 300, 20_000);
-    s.tracking.patches = 12;
-    s.tracking.surface_points = 2000;
-    s.cvt.template_iterations = 10;
-    s.cvt.iterations = 3;
-    s.simulation.extra_time = 0.3;
+    s.tracking.template.patches = 12;
+    s.tracking.template.surface_points = 2000;
+    s.tracking.observe.surface_points = 2000;
+    s.tracking.template_iterations = 10;
+    s.cvt.optimizer.iterations = 3;
+    s.run.extra_time = 0.3;
     s.simulation.threads = 2;
     // Effects that act within the short shot, so that changing one changes the result.
     s.effects = vec![
-        EffectSection::Rupture(RuptureSection::default()),
-        EffectSection::Erosion(ErosionSection {
+        EffectSettings::Rupture(RuptureSettings::default()),
+        EffectSettings::Erosion(ErosionSettings {
             start_time: 0.0,
             speed: 0.2,
-            ..ErosionSection::default()
+            ..ErosionSettings::default()
         }),
     ];
     s.outputs.dir = out.join("out").to_string_lossy().into_owned();
@@ -387,7 +388,7 @@ fn bad_scene_files_name_the_key_and_line_and_keep_the_cache() {
     for (from, to, key) in [
         ("frames = \"1-6\"", "frames = \"6-1\"", "input.frames"),
         ("frames = \"1-6\"", "frames = \"4\"", "input.frames"),
-        ("[cvt]\n", "[cvt]\ntemplate_frame = 99\n", "cvt.template_frame"),
+        ("[tracking]\n", "[tracking]\ntemplate_frame = 99\n", "tracking.template_frame"),
     ] {
         let text = good.replace(from, to);
         assert_ne!(text, good);

@@ -4,8 +4,8 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use crate::scene::EffectSection;
 use crate::{PipelineError, Progress, RunOptions, RunReport, Scene, run_scene};
+use tessera_effects::EffectSettings;
 
 /// The three runs of [`bench_pipeline`].
 #[derive(Debug, Clone, PartialEq)]
@@ -59,15 +59,15 @@ impl std::fmt::Display for PipelineBench {
 /// erosion is added when the scene has no effect).
 pub fn change_one_effect(scene: &mut Scene) {
     match scene.effects.last_mut() {
-        Some(EffectSection::Erosion(e)) => e.start_time += 0.1,
-        Some(EffectSection::Rupture(e)) => e.start_time += 0.1,
-        Some(EffectSection::Heat(e)) => e.start_time += 0.1,
-        Some(EffectSection::GravityPull(e)) => e.start_time += 0.1,
-        Some(EffectSection::Persistence(e)) => e.start_time += 0.1,
-        Some(EffectSection::Distortion(e)) => e.start_time += 0.1,
-        Some(EffectSection::Reassembly(e)) => e.start_time += 0.1,
-        Some(EffectSection::Morph(_)) | None => {
-            scene.effects.push(EffectSection::Erosion(Default::default()));
+        Some(EffectSettings::Erosion(e)) => e.start_time += 0.1,
+        Some(EffectSettings::Rupture(e)) => e.start_time += 0.1,
+        Some(EffectSettings::Heat(e)) => e.start_time += 0.1,
+        Some(EffectSettings::GravityPull(e)) => e.start_time += 0.1,
+        Some(EffectSettings::Persistence(e)) => e.start_time += 0.1,
+        Some(EffectSettings::Distortion(e)) => e.start_time += 0.1,
+        Some(EffectSettings::Reassembly(e)) => e.start_time += 0.1,
+        Some(EffectSettings::Morph(_)) | None => {
+            scene.effects.push(EffectSettings::Erosion(Default::default()));
         }
     }
 }

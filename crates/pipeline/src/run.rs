@@ -359,8 +359,11 @@ fn run_stages(
 
     let capture = scene.capture_settings(frames.clone());
     let stamps: Vec<FrameStamp> = capture.stamps();
-    let template_index =
-        scene.cvt.template_frame.and_then(|t| frames.iter().position(|&f| f == t)).unwrap_or(0);
+    let template_index = scene
+        .tracking
+        .template_frame
+        .and_then(|t| frames.iter().position(|&f| f == t))
+        .unwrap_or(0);
     let template_frame = frames[template_index];
 
     let mut run = Run {
@@ -622,7 +625,11 @@ fn run_stages(
                 cached: frames.len(),
                 corrupt: 0,
                 seconds: t_track.elapsed().as_secs_f64(),
-                detail: format!("{} frames, {} patches", frames.len(), scene.tracking.patches),
+                detail: format!(
+                    "{} frames, {} patches",
+                    frames.len(),
+                    scene.tracking.template.patches
+                ),
             });
             r
         }

@@ -1,5 +1,14 @@
 //! The scene file: one TOML document describing a whole shot.
 //!
+//! A scene is the serde form of the stage crates' own settings types under a thin top level:
+//! `[capture]` is [`CaptureSettings`], `[cvt]` is [`CvtSettings`], `[tracking.template]`,
+//! `[tracking.observe]` and `[tracking.fit]` are [`TemplateSettings`], [`ObserveSettings`] and
+//! [`TrackSettings`], `[simulation]` is [`SimSettings`], `[run]` is [`RunSettings`], and every
+//! `[[effects]]` entry is an [`EffectSettings`] chosen by `kind`. Each key is documented once,
+//! on the field of the type that uses it (unit and default); only `[input]`, `[[props]]`
+//! (placed against the performer's path, which needs the tracks), `[outputs]` and `[cache]`
+//! belong to the pipeline itself.
+//!
 //! ```toml
 //! [input]                      # what was captured (required)
 //! source = "builtin:runner"    # or a glTF clip "walk.glb#run"; or `pattern` below
@@ -8,16 +17,23 @@
 //! fps = 50.0                   # frames per second of the capture
 //! origin_frame = 1             # the frame at time 0
 //!
-//! [capture]                    # the virtual capture of a `source` (ignored for `pattern`)
+//! [capture]                    # tessera_capture::CaptureSettings (for a `source`)
 //! points = 100000
 //!
-//! [cvt]
+//! [cvt]                        # tessera_cvt::CvtSettings; frame f uses seed + f
 //! cells = 5000
+//! [cvt.optimizer]
+//! iterations = 10
 //!
 //! [tracking]
+//! template_iterations = 50     # CVT iterations of the template frame
+//! [tracking.template]          # tessera_track::TemplateSettings
 //! patches = 200
 //!
-//! [simulation]
+//! [simulation]                 # tessera_sim::SimSettings
+//! step_hz = 60.0
+//!
+//! [run]                        # tessera_sim::RunSettings
 //! extra_time = 1.0
 //!
 //! [[props]]
@@ -26,7 +42,7 @@
 //! pivot = [0.0, 3.0, 0.0]
 //! bob = [0.0, 1.2, 0.0]
 //!
-//! [[effects]]
+//! [[effects]]                  # tessera_effects::EffectSettings
 //! kind = "erosion"
 //! start_time = 1.0
 //! speed = 0.05
@@ -36,26 +52,27 @@
 //! ```
 //!
 //! Every table and key is optional except `[input]`; a missing key takes the default its
-//! documentation gives (the defaults of the stage crates). Unknown keys, values of the wrong
-//! type and values out of range are [`PipelineError::Scene`] errors naming the key's dotted
-//! path and its line. `assets/demo.toml` in the repository is a commented example of every
-//! section.
+//! type's documentation gives. Unknown keys, values of the wrong type and values out of range
+//! are [`PipelineError::Scene`] errors naming the key's dotted path and its line; a key of the
+//! scene format before the settings types were shared (`cvt.iterations`, `cells_at_time`,
+//! `ground_friction`, ...) is an error that names its replacement. `assets/demo.toml` in the
+//! repository is a commented example of every section.
 //!
 //! Relative paths (`input.pattern`, `outputs.dir`, `cache.dir`) are relative to the working
 //! directory of the process, as a render-farm job expects.
 
 use serde::{Deserialize, Serialize};
-use tessera_capture::{ActorSettings, CaptureSettings, SourceSpec};
+use tessera_capture::{CaptureSettings, SourceSpec};
 use tessera_core::glam::{Quat, Vec3};
 use tessera_core::{CellTracks, RigidPose, Tessellation};
 use tessera_cvt::CvtSettings;
 use tessera_effects as fx;
-use tessera_sim::{CollisionSettings, Material, Prop, RecallSettings};
+use tessera_sim::{Prop, RunSettings, SimSettings};
 use tessera_track::{ObserveSettings, TemplateSettings, TrackSettings};
 
 use crate::PipelineError;
 
-mod inverse;
+mod migrate;
 
 /// A whole scene. Build one with [`Scene::parse`] (or [`Scene::read`]); the fields are public
 /// so that a program can change a setting before running it.
@@ -63,19 +80,23 @@ mod inverse;
 #[serde(default, deny_unknown_fields)]
 pub struct Scene {
     /// `[input]`: the capture (required in a file).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub input: Option<InputSection>,
-    /// `[capture]`: how a `source` is captured.
-    pub capture: CaptureSection,
-    /// `[cvt]`: the per-frame tessellation.
-    pub cvt: CvtSection,
+    /// `[capture]`: how a `source` is captured (its frames, rate and origin come from
+    /// `[input]`).
+    pub capture: CaptureSettings,
+    /// `[cvt]`: the tessellation of every frame; frame `f` uses the seed `seed + f`.
+    pub cvt: CvtSettings,
     /// `[tracking]`: the template and the tracker.
     pub tracking: TrackingSection,
     /// `[simulation]`: the physics.
-    pub simulation: SimulationSection,
+    pub simulation: SimSettings,
+    /// `[run]`: how long the shot is simulated and how often it is recorded.
+    pub run: RunSettings,
     /// `[[props]]`: pendulums, blocks, projectiles.
     pub props: Vec<PropSection>,
     /// `[[effects]]`: effects, applied in order (combinable).
-    pub effects: Vec<EffectSection>,
+    pub effects: Vec<fx::EffectSettings>,
     /// `[outputs]`: what is written where.
     pub outputs: OutputsSection,
     /// `[cache]`: where stage results are kept.
@@ -88,9 +109,11 @@ pub struct Scene {
 pub struct InputSection {
     /// An animated source to capture: `builtin:runner`, `builtin:jumper`, `builtin:rest`,
     /// `FILE.glb`, `FILE.glb#clip` (default none). Exactly one of `source` and `pattern`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
     /// Per-frame oriented point clouds, a pattern with a frame token: `dir/frame.####.ply`
     /// (default none).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub pattern: Option<String>,
     /// Frames of the shot: `1-126`, `1-240x2`, `1,5,9` (default `1-126`).
     pub frames: String,
@@ -102,254 +125,43 @@ pub struct InputSection {
 
 impl Default for InputSection {
     fn default() -> Self {
+        let c = CaptureSettings::default();
         InputSection {
             source: None,
             pattern: None,
             frames: "1-126".into(),
-            fps: 50.0,
-            origin_frame: 1,
+            fps: c.fps,
+            origin_frame: c.origin_frame,
         }
     }
 }
 
-/// `[capture]`: the virtual capture studio's settings (see `tessera_capture::CaptureSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CaptureSection {
-    /// Points per frame, outliers included (default 100 000).
-    pub points: usize,
-    /// Gaussian positional noise, metres (default 0.002).
-    pub noise: f32,
-    /// Noise on the normals' directions, radians (default 0).
-    pub normal_noise: f32,
-    /// Fraction of outlier points, 0 to 1 (default 0).
-    pub outliers: f32,
-    /// Holes per frame (default 0).
-    pub holes: usize,
-    /// Radius of each hole, metres (default 0.05).
-    pub hole_radius: f32,
-    /// Keep holes at the same place on the body (default false).
-    pub holes_follow_surface: bool,
-    /// Seed of every random draw (default 1).
-    pub seed: u64,
-    /// glTF clips loop past their end (default true).
-    pub loop_clips: bool,
-    /// `[capture.actor]`: the built-in actor.
-    pub actor: ActorSection,
-}
-
-impl Default for CaptureSection {
-    fn default() -> Self {
-        let d = CaptureSettings::default();
-        CaptureSection {
-            points: d.points,
-            noise: d.noise,
-            normal_noise: d.normal_noise,
-            outliers: d.outliers,
-            holes: d.holes,
-            hole_radius: d.hole_radius,
-            holes_follow_surface: d.holes_follow_surface,
-            seed: d.seed,
-            loop_clips: d.loop_clips,
-            actor: ActorSection::default(),
-        }
-    }
-}
-
-/// `[capture.actor]`: the built-in procedural actor.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ActorSection {
-    /// Grid spacing of its surface extraction, metres, 0.003 to 0.04 (default 0.02).
-    pub resolution: f32,
-    /// Height, metres (default 1.8).
-    pub height: f32,
-    /// Forward speed of the runner, metres per second (default 3).
-    pub speed: f32,
-    /// Length of one gait cycle, seconds (default 0.84).
-    pub cycle: f32,
-}
-
-impl Default for ActorSection {
-    fn default() -> Self {
-        let d = ActorSettings::default();
-        ActorSection { resolution: d.resolution, height: d.height, speed: d.speed, cycle: d.cycle }
-    }
-}
-
-/// `[cvt]`: the clipped centroidal Voronoi tessellation of every frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CvtSection {
-    /// Cells per frame, 10 to 200 000 (default 5000).
-    pub cells: usize,
-    /// L-BFGS iterations of every frame, 0 to 1000 (default 10).
-    pub iterations: usize,
-    /// L-BFGS iterations of the template frame, 0 to 1000 (default 50).
-    pub template_iterations: usize,
-    /// The template frame (default: the first frame of the shot).
-    pub template_frame: Option<i64>,
-    /// Seed of the sites; frame `f` uses `seed + f` (default 1).
-    pub seed: u64,
-}
-
-impl Default for CvtSection {
-    fn default() -> Self {
-        CvtSection {
-            cells: 5000,
-            iterations: 10,
-            template_iterations: 50,
-            template_frame: None,
-            seed: 1,
-        }
-    }
-}
-
-/// `[tracking]`: the template's patches and the tracker.
+/// `[tracking]`: the template frame and the three settings types of `tessera-track`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackingSection {
-    /// Patches (rigid parts) of the template, at most the cell count (default 200).
-    pub patches: usize,
-    /// Surface points observed per frame (default 6000).
-    pub surface_points: usize,
-    /// EM iterations per frame (default: tessera-track's).
-    pub em_iterations: usize,
-    /// Weight of the local rigidity prior (default: tessera-track's).
-    pub rigidity_weight: f64,
-    /// Frames in the sliding window of the mean pose (default: tessera-track's, 10).
-    pub window: usize,
-    /// Seed of the patches and subsamples (default 1).
-    pub seed: u64,
+    /// The template frame (default: the first frame of the shot).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub template_frame: Option<i64>,
+    /// L-BFGS iterations of the template frame's CVT, 0 to 1000 (default 50; the other frames
+    /// use `cvt.optimizer.iterations`).
+    pub template_iterations: usize,
+    /// `[tracking.template]`: patches and surface points of the template.
+    pub template: TemplateSettings,
+    /// `[tracking.observe]`: what is observed of every frame.
+    pub observe: ObserveSettings,
+    /// `[tracking.fit]`: the per-frame fit.
+    pub fit: TrackSettings,
 }
 
 impl Default for TrackingSection {
     fn default() -> Self {
-        let t = TrackSettings::default();
         TrackingSection {
-            patches: TemplateSettings::default().patches,
-            surface_points: ObserveSettings::default().surface_points,
-            em_iterations: t.em_iterations,
-            rigidity_weight: t.rigidity_weight,
-            window: t.window,
-            seed: 1,
-        }
-    }
-}
-
-/// `[simulation]`: the rigid-body world (see `tessera_sim::SimSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SimulationSection {
-    /// Steps per second (default 60); one output frame per `record_every` steps.
-    pub step_hz: f64,
-    /// Solver substeps per step, 1 to 64 (default 4).
-    pub substeps: usize,
-    /// Gravity, metres per second squared (default [0, -9.81, 0]).
-    pub gravity: [f32; 3],
-    /// Threads, 0 for all cores (default 0). Results do not depend on it.
-    pub threads: usize,
-    /// Density of the cells, kg per cubic metre (default 1000).
-    pub density: f64,
-    /// Colliders shrink by this factor about the centroid, (0, 1] (default 0.95).
-    pub shrink: f64,
-    /// Most vertices per collider, 0 for all (default 0).
-    pub collider_vertices: usize,
-    /// Length unit of the solver, metres (default: the cell size).
-    pub length_unit: Option<f32>,
-    /// A ground plane (default true).
-    pub ground: bool,
-    /// Height of the ground, metres (default 0).
-    pub ground_height: f32,
-    /// Friction of the ground (default 0.8).
-    pub ground_friction: f32,
-    /// Friction of the cells (default 0.6).
-    pub cell_friction: f32,
-    /// Restitution of the cells (default 0).
-    pub cell_restitution: f32,
-    /// Record one frame every this many steps, at least 1 (default 1).
-    pub record_every: u32,
-    /// Seconds simulated after the last captured frame, at least 0 (default 0).
-    pub extra_time: f64,
-    /// `[simulation.recall]`: the spring to the tracked pose.
-    pub recall: RecallSection,
-    /// `[simulation.collisions]`: who collides with whom.
-    pub collisions: CollisionsSection,
-}
-
-impl Default for SimulationSection {
-    fn default() -> Self {
-        let d = tessera_sim::SimSettings::default();
-        SimulationSection {
-            step_hz: d.step_hz,
-            substeps: d.substeps,
-            gravity: d.gravity.to_array(),
-            threads: d.threads,
-            density: d.density,
-            shrink: d.shrink,
-            collider_vertices: d.collider_vertices,
-            length_unit: d.length_unit,
-            ground: d.ground.is_some(),
-            ground_height: d.ground_height,
-            ground_friction: d.ground.map_or(0.8, |m| m.friction),
-            cell_friction: d.cell_material.friction,
-            cell_restitution: d.cell_material.restitution,
-            record_every: 1,
-            extra_time: 0.0,
-            recall: RecallSection::default(),
-            collisions: CollisionsSection::default(),
-        }
-    }
-}
-
-/// `[simulation.recall]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RecallSection {
-    /// Natural frequency of the spring, Hz, at least 0 (default 10).
-    pub stiffness_hz: f64,
-    /// Damping ratio, at least 0 (default 1: critical).
-    pub damping_ratio: f64,
-    /// Feed the tracked velocity forward (default true).
-    pub feed_forward: bool,
-    /// Cancel gravity on attached cells (default true).
-    pub gravity_compensation: bool,
-    /// Recall the rotation too (default true).
-    pub rotation: bool,
-}
-
-impl Default for RecallSection {
-    fn default() -> Self {
-        let d = RecallSettings::default();
-        RecallSection {
-            stiffness_hz: d.stiffness_hz,
-            damping_ratio: d.damping_ratio,
-            feed_forward: d.feed_forward,
-            gravity_compensation: d.gravity_compensation,
-            rotation: d.rotation,
-        }
-    }
-}
-
-/// `[simulation.collisions]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CollisionsSection {
-    /// Attached cells collide with the ground (default false).
-    pub attached_vs_ground: bool,
-    /// Attached cells collide with props (default true).
-    pub attached_vs_props: bool,
-    /// Copies made by effects collide with cells (default false).
-    pub copies_vs_cells: bool,
-}
-
-impl Default for CollisionsSection {
-    fn default() -> Self {
-        let d = CollisionSettings::default();
-        CollisionsSection {
-            attached_vs_ground: d.attached_vs_ground,
-            attached_vs_props: d.attached_vs_props,
-            copies_vs_cells: d.copies_vs_cells,
+            template_frame: None,
+            template_iterations: 50,
+            template: TemplateSettings::default(),
+            observe: ObserveSettings::default(),
+            fit: TrackSettings::default(),
         }
     }
 }
@@ -468,421 +280,6 @@ fn default_projectile_density() -> f32 {
 }
 fn default_projectile_velocity() -> [f32; 3] {
     [0.0, 2.0, 12.0]
-}
-
-/// A cell selection in a scene file: `{ kind = "top", axis = [0, 1, 0], fraction = 0.2 }`.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum RegionSection {
-    /// Every cell (default).
-    #[default]
-    All,
-    /// No cell.
-    None,
-    /// Centroids inside an axis-aligned box, metres.
-    Box {
-        /// Lower corner.
-        min: [f32; 3],
-        /// Upper corner.
-        max: [f32; 3],
-    },
-    /// Centroids inside a ball.
-    Sphere {
-        /// Centre, metres.
-        center: [f32; 3],
-        /// Radius, metres.
-        radius: f32,
-    },
-    /// Centroids on the side of a plane the normal points to.
-    HalfSpace {
-        /// A point of the plane.
-        point: [f32; 3],
-        /// The normal.
-        normal: [f32; 3],
-    },
-    /// The top `fraction` of the shape's extent along `axis`.
-    Top {
-        /// The axis (default [0, 1, 0]).
-        #[serde(default = "default_up")]
-        axis: [f32; 3],
-        /// Fraction of the extent, 0 to 1.
-        fraction: f32,
-    },
-    /// Cells whose depth (distance to the surface) is in `[min, max]`, metres.
-    Depth {
-        /// Least depth.
-        min: f64,
-        /// Greatest depth.
-        max: f64,
-    },
-    /// Boundary cells.
-    Boundary,
-    /// These cells.
-    Cells {
-        /// Cell indices.
-        list: Vec<u32>,
-    },
-    /// Any of the regions.
-    Union {
-        /// The regions.
-        regions: Vec<RegionSection>,
-    },
-    /// All of the regions.
-    Intersection {
-        /// The regions.
-        regions: Vec<RegionSection>,
-    },
-    /// Not the region.
-    Not {
-        /// The region.
-        region: Box<RegionSection>,
-    },
-}
-
-fn default_up() -> [f32; 3] {
-    [0.0, 1.0, 0.0]
-}
-
-impl RegionSection {
-    /// The effects crate's region.
-    pub fn to_region(&self) -> fx::Region {
-        let v = Vec3::from_array;
-        match self {
-            RegionSection::All => fx::Region::All,
-            RegionSection::None => fx::Region::None,
-            RegionSection::Box { min, max } => fx::Region::Box { min: v(*min), max: v(*max) },
-            RegionSection::Sphere { center, radius } => {
-                fx::Region::Sphere { center: v(*center), radius: *radius }
-            }
-            RegionSection::HalfSpace { point, normal } => {
-                fx::Region::HalfSpace { point: v(*point), normal: v(*normal) }
-            }
-            RegionSection::Top { axis, fraction } => {
-                fx::Region::Top { axis: v(*axis), fraction: *fraction }
-            }
-            RegionSection::Depth { min, max } => fx::Region::Depth { min: *min, max: *max },
-            RegionSection::Boundary => fx::Region::Boundary,
-            RegionSection::Cells { list } => fx::Region::Cells(list.clone()),
-            RegionSection::Union { regions } => {
-                fx::Region::Union(regions.iter().map(RegionSection::to_region).collect())
-            }
-            RegionSection::Intersection { regions } => {
-                fx::Region::Intersection(regions.iter().map(RegionSection::to_region).collect())
-            }
-            RegionSection::Not { region } => fx::Region::Not(Box::new(region.to_region())),
-        }
-    }
-}
-
-fn selection(cells: &RegionSection, at: Option<f64>) -> fx::Selection {
-    fx::Selection {
-        region: cells.to_region(),
-        frame: at.map_or(fx::RegionFrame::Rest, fx::RegionFrame::AcquiredAt),
-    }
-}
-
-/// `[[effects]]`: one effect, chosen by `kind`. Every effect takes `cells` (a
-/// [`RegionSection`], default every cell) and `cells_at_time` (test the region at the tracked
-/// poses of that time, seconds, instead of the rest pose).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum EffectSection {
-    /// Cells released after a delay proportional to their depth.
-    Erosion(ErosionSection),
-    /// Cells knocked off their trajectory are released.
-    Rupture(RuptureSection),
-    /// Heat diffuses on the cell graph; hot cells are released.
-    Heat(HeatSection),
-    /// The recall weakens so the shape sags.
-    GravityPull(GravityPullSection),
-    /// Ghost copies that slow down and erode.
-    Persistence(PersistenceSection),
-    /// A twist, wave or inflation of the targets.
-    Distortion(DistortionSection),
-    /// Released cells fly back.
-    Reassembly(ReassemblySection),
-    /// Morphing into another performance: not available in scene files yet (it needs a
-    /// second tracked performance); accepted by the parser so the error can say so.
-    Morph(toml::Table),
-}
-
-/// `kind = "erosion"` (see `tessera_effects::ErosionSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ErosionSection {
-    /// When erosion starts, seconds (default 0).
-    pub start_time: f64,
-    /// Depth eroded per second, metres per second, > 0 (default 0.1).
-    pub speed: f64,
-    /// Inside-out instead of outside-in (default false).
-    pub reverse: bool,
-    /// Random delay added per cell, seconds (default 0).
-    pub jitter: f64,
-    /// Seed of the jitter (default 1).
-    pub seed: u64,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for ErosionSection {
-    fn default() -> Self {
-        let d = fx::ErosionSettings::default();
-        ErosionSection {
-            start_time: d.start_time,
-            speed: d.speed,
-            reverse: d.reverse,
-            jitter: d.jitter,
-            seed: d.seed,
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
-}
-
-/// `kind = "rupture"` (see `tessera_effects::RuptureSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RuptureSection {
-    /// Release when the recall acceleration passes this, m/s^2 (default 40; `none` is 0 here:
-    /// give 0 to disable).
-    pub recall_threshold: f32,
-    /// Release when a contact force per kilogram passes this, m/s^2 (default 0: off).
-    pub contact_threshold: f32,
-    /// When rupture starts, seconds (default 0).
-    pub start_time: f64,
-    /// Neighbours of a released cell follow it (default false).
-    pub glue: bool,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for RuptureSection {
-    fn default() -> Self {
-        let d = fx::RuptureSettings::default();
-        RuptureSection {
-            recall_threshold: d.recall_threshold.unwrap_or(0.0),
-            contact_threshold: d.contact_threshold.unwrap_or(0.0),
-            start_time: d.start_time,
-            glue: d.glue.enabled,
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
-}
-
-/// `kind = "heat"` (see `tessera_effects::HeatSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct HeatSection {
-    /// The heated cells (default the top 10% of the shape).
-    pub source: RegionSection,
-    /// Their temperature (default 1).
-    pub source_temperature: f64,
-    /// Keep the source at its temperature (default true).
-    pub hold_source: bool,
-    /// Release above this temperature (default 0.5).
-    pub threshold: f64,
-    /// Diffusivity, per second (default 0.05).
-    pub diffusivity: f64,
-    /// When heating starts, seconds (default 0).
-    pub start_time: f64,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for HeatSection {
-    fn default() -> Self {
-        let d = fx::HeatSettings::default();
-        HeatSection {
-            source: RegionSection::Top { axis: [0.0, 1.0, 0.0], fraction: 0.1 },
-            source_temperature: d.source_temperature,
-            hold_source: d.hold_source,
-            threshold: d.threshold,
-            diffusivity: d.diffusivity,
-            start_time: d.start_time,
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
-}
-
-/// `kind = "gravity_pull"` (see `tessera_effects::GravityPullSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GravityPullSection {
-    /// When the recall starts weakening, seconds (default 0).
-    pub start_time: f64,
-    /// Seconds to reach `final_scale` (default 2).
-    pub duration: f64,
-    /// Recall strength at the end, 0 to 1 (default 0.05).
-    pub final_scale: f32,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for GravityPullSection {
-    fn default() -> Self {
-        let d = fx::GravityPullSettings::default();
-        GravityPullSection {
-            start_time: d.start_time,
-            duration: d.duration,
-            final_scale: d.final_scale,
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
-}
-
-/// `kind = "persistence"` (see `tessera_effects::PersistenceSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PersistenceSection {
-    /// First copy, seconds (default 0).
-    pub start_time: f64,
-    /// Seconds between copies (default 0.25).
-    pub interval: f64,
-    /// No copy after this time, seconds (default none).
-    pub end_time: Option<f64>,
-    /// Lifetime of a copy, seconds (default 1).
-    pub lifetime: f64,
-    /// How fast a copy slows down, per second (default 2).
-    pub deceleration: f64,
-    /// Share of the lifetime before a copy erodes (default 0.3).
-    pub erosion_start: f64,
-    /// Eroded cells `vanish` or `fall` (default `vanish`).
-    pub erosion: String,
-    /// Most live copies (default 4).
-    pub max_copies: usize,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for PersistenceSection {
-    fn default() -> Self {
-        let d = fx::PersistenceSettings::default();
-        PersistenceSection {
-            start_time: d.start_time,
-            interval: d.interval,
-            end_time: d.end_time,
-            lifetime: d.lifetime,
-            deceleration: d.deceleration,
-            erosion_start: d.erosion_start,
-            erosion: "vanish".into(),
-            max_copies: d.max_copies,
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
-}
-
-/// `kind = "distortion"`: a twist (`field = "twist"`, `origin`, `axis`, `rate`), a wave
-/// (`"wave"`, `direction`, `amplitude`, `wavelength`, `wave_speed`) or an inflation
-/// (`"inflate"`, `origin`, `factor`) (see `tessera_effects::DistortionSettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DistortionSection {
-    /// `twist`, `wave` or `inflate` (default `twist`).
-    pub field: String,
-    /// Twist axis point / inflation centre, metres (default origin).
-    pub origin: [f32; 3],
-    /// Twist axis (default [0, 1, 0]).
-    pub axis: [f32; 3],
-    /// Twist rate, radians per metre (default 1).
-    pub rate: f32,
-    /// Wave direction (default [1, 0, 0]).
-    pub direction: [f32; 3],
-    /// Wave displacement, metres (default [0, 0.05, 0]).
-    pub amplitude: [f32; 3],
-    /// Wavelength, metres (default 0.5).
-    pub wavelength: f32,
-    /// Wave speed, metres per second (default 1).
-    pub wave_speed: f32,
-    /// Inflation factor (default 1.2).
-    pub factor: f32,
-    /// Evaluate in the `rest` pose or the `world` (default `rest`).
-    pub space: String,
-    /// Strength, 0 to 1 (default 1).
-    pub strength: f32,
-    /// Start, seconds (default 0).
-    pub start_time: f64,
-    /// Ramp-in, seconds (default 0.5).
-    pub ramp: f64,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for DistortionSection {
-    fn default() -> Self {
-        let d = fx::DistortionSettings::default();
-        DistortionSection {
-            field: "twist".into(),
-            origin: [0.0; 3],
-            axis: [0.0, 1.0, 0.0],
-            rate: 1.0,
-            direction: [1.0, 0.0, 0.0],
-            amplitude: [0.0, 0.05, 0.0],
-            wavelength: 0.5,
-            wave_speed: 1.0,
-            factor: 1.2,
-            space: "rest".into(),
-            strength: d.strength,
-            start_time: d.start_time,
-            ramp: d.ramp,
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
-}
-
-/// `kind = "reassembly"` (see `tessera_effects::ReassemblySettings`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ReassemblySection {
-    /// When the first cell is recalled, seconds (default 1).
-    pub start_time: f64,
-    /// Seconds over which the cells are recalled (default 1).
-    pub spread: f64,
-    /// Ramp of each cell's recall, seconds (default 0.5).
-    pub ramp: f64,
-    /// Initial recall strength, 0 to 1 (default 0.05).
-    pub initial_scale: f32,
-    /// Returning cells pass through others (default true).
-    pub pass_through: bool,
-    /// `inside_out`, `outside_in`, `last_released_first`, `first_released_first` or
-    /// `nearest` (default `inside_out`).
-    pub order: String,
-    /// The cells (default all).
-    pub cells: RegionSection,
-    /// Test `cells` at the tracked poses of this time, seconds (default: rest pose).
-    pub cells_at_time: Option<f64>,
-}
-
-impl Default for ReassemblySection {
-    fn default() -> Self {
-        let d = fx::ReassemblySettings::default();
-        ReassemblySection {
-            start_time: d.start_time,
-            spread: d.spread,
-            ramp: d.ramp,
-            initial_scale: d.initial_scale,
-            pass_through: d.pass_through,
-            order: "inside_out".into(),
-            cells: RegionSection::All,
-            cells_at_time: None,
-        }
-    }
 }
 
 /// Mesh sequences written by the export stage.
@@ -1110,6 +507,13 @@ fn clean(message: &str) -> String {
     first.trim().trim_start_matches("TOML parse error").trim().to_string()
 }
 
+/// The key path of a settings error: the table's path, then the dotted field name the stage
+/// crate's `validate()` gave.
+fn named(mut path: Vec<Seg>, name: &str) -> Vec<Seg> {
+    path.extend(name.split('.').filter(|s| !s.is_empty()).map(key));
+    path
+}
+
 impl Scene {
     /// Reads and checks a scene file.
     pub fn read(path: &std::path::Path) -> Result<Scene, PipelineError> {
@@ -1135,6 +539,9 @@ impl Scene {
             key: "(document)".into(),
             message: clean(e.message()),
         })?;
+        if let Some((path, message)) = migrate::old_key(&doc) {
+            return Err(scene_error(file, text, &path, message));
+        }
         let scene = match Scene::deserialize(toml::Value::Table(doc.clone())) {
             Ok(s) => s,
             Err(e) => {
@@ -1153,19 +560,19 @@ impl Scene {
     /// The scene of `tessera demo`: the built-in runner, eroding under gravity while a
     /// pendulum knocks chunks off; `frames` and `cells` size it.
     pub fn demo(frames: &str, cells: usize, points: usize) -> Scene {
+        let mut tracking = TrackingSection::default();
+        tracking.template.patches = (cells / 25).clamp(1, 200);
         Scene {
             input: Some(InputSection {
                 source: Some("builtin:runner".into()),
                 frames: frames.into(),
                 ..InputSection::default()
             }),
-            capture: CaptureSection { points, ..CaptureSection::default() },
-            cvt: CvtSection { cells, ..CvtSection::default() },
-            tracking: TrackingSection {
-                patches: (cells / 25).clamp(1, 200),
-                ..TrackingSection::default()
-            },
-            simulation: SimulationSection { extra_time: 1.0, ..SimulationSection::default() },
+            capture: CaptureSettings { points, ..CaptureSettings::default() },
+            cvt: CvtSettings { cells, ..CvtSettings::default() },
+            tracking,
+            simulation: SimSettings::default(),
+            run: RunSettings { extra_time: 1.0, ..RunSettings::default() },
             props: vec![PropSection::Pendulum {
                 frame: PropFrame::Path,
                 pivot: default_pivot(),
@@ -1177,11 +584,11 @@ impl Scene {
                 density: default_steel(),
             }],
             effects: vec![
-                EffectSection::Rupture(RuptureSection::default()),
-                EffectSection::Erosion(ErosionSection {
+                fx::EffectSettings::Rupture(fx::RuptureSettings::default()),
+                fx::EffectSettings::Erosion(fx::ErosionSettings {
                     start_time: 1.0,
                     speed: 0.05,
-                    ..ErosionSection::default()
+                    ..fx::ErosionSettings::default()
                 }),
             ],
             outputs: OutputsSection {
@@ -1218,134 +625,159 @@ impl Scene {
         Ok(frames)
     }
 
-    /// The capture settings of `frames`.
+    /// The capture settings of `frames`: `[capture]` with the rate and origin of `[input]`.
     pub fn capture_settings(&self, frames: Vec<i64>) -> CaptureSettings {
-        let c = &self.capture;
-        let (fps, origin) = self.input.as_ref().map_or((50.0, 1), |i| (i.fps, i.origin_frame));
+        let defaults = InputSection::default();
+        let input = self.input.as_ref().unwrap_or(&defaults);
         CaptureSettings {
             frames,
-            fps,
-            origin_frame: origin,
-            points: c.points,
-            noise: c.noise,
-            normal_noise: c.normal_noise,
-            outliers: c.outliers,
-            holes: c.holes,
-            hole_radius: c.hole_radius,
-            holes_follow_surface: c.holes_follow_surface,
-            seed: c.seed,
-            loop_clips: c.loop_clips,
-            actor: ActorSettings {
-                resolution: c.actor.resolution,
-                height: c.actor.height,
-                speed: c.actor.speed,
-                cycle: c.actor.cycle,
-                ..ActorSettings::default()
-            },
-            ..CaptureSettings::default()
+            fps: input.fps,
+            origin_frame: input.origin_frame,
+            ..self.capture.clone()
         }
     }
 
-    /// CVT settings of frame `frame` (the template's when `template`).
+    /// CVT settings of frame `frame` (the template's when `template`): `[cvt]` with the seed
+    /// `seed + frame`, and `tracking.template_iterations` for the template.
     pub fn cvt_settings(&self, frame: i64, template: bool) -> CvtSettings {
-        let mut s = CvtSettings {
-            cells: self.cvt.cells,
-            seed: self.cvt.seed.wrapping_add(frame as u64),
-            ..CvtSettings::default()
-        };
-        s.optimizer.iterations =
-            if template { self.cvt.template_iterations } else { self.cvt.iterations };
+        let mut s = self.cvt.clone();
+        s.seed = self.cvt.seed.wrapping_add(frame as u64);
+        if template {
+            s.optimizer.iterations = self.tracking.template_iterations;
+        }
         s
     }
 
-    /// Template settings.
+    /// Template settings (`[tracking.template]`).
     pub fn template_settings(&self) -> TemplateSettings {
-        TemplateSettings {
-            patches: self.tracking.patches,
-            surface_points: self.tracking.surface_points,
-            seed: self.tracking.seed,
-            ..TemplateSettings::default()
-        }
+        self.tracking.template.clone()
     }
 
-    /// Observation settings.
+    /// Observation settings (`[tracking.observe]`).
     pub fn observe_settings(&self) -> ObserveSettings {
-        ObserveSettings { surface_points: self.tracking.surface_points, seed: self.tracking.seed }
+        self.tracking.observe.clone()
     }
 
-    /// Tracker settings.
+    /// Tracker settings (`[tracking.fit]`).
     pub fn track_settings(&self) -> TrackSettings {
-        TrackSettings {
-            em_iterations: self.tracking.em_iterations,
-            rigidity_weight: self.tracking.rigidity_weight,
-            window: self.tracking.window,
-            ..TrackSettings::default()
-        }
+        self.tracking.fit.clone()
     }
 
-    /// Simulation settings.
-    pub fn sim_settings(&self) -> tessera_sim::SimSettings {
-        let s = &self.simulation;
-        let d = tessera_sim::SimSettings::default();
-        tessera_sim::SimSettings {
-            step_hz: s.step_hz,
-            substeps: s.substeps,
-            gravity: Vec3::from_array(s.gravity),
-            threads: s.threads,
-            density: s.density,
-            shrink: s.shrink,
-            collider_vertices: s.collider_vertices,
-            length_unit: s.length_unit,
-            ground: s.ground.then(|| Material::new(s.ground_friction, 0.0)),
-            ground_height: s.ground_height,
-            cell_material: Material::new(s.cell_friction, s.cell_restitution),
-            recall: RecallSettings {
-                stiffness_hz: s.recall.stiffness_hz,
-                damping_ratio: s.recall.damping_ratio,
-                feed_forward: s.recall.feed_forward,
-                gravity_compensation: s.recall.gravity_compensation,
-                rotation: s.recall.rotation,
-            },
-            collisions: CollisionSettings {
-                attached_vs_ground: s.collisions.attached_vs_ground,
-                attached_vs_props: s.collisions.attached_vs_props,
-                copies_vs_cells: s.collisions.copies_vs_cells,
-            },
-            ..d
-        }
+    /// Simulation settings (`[simulation]`).
+    pub fn sim_settings(&self) -> SimSettings {
+        self.simulation.clone()
     }
 
-    /// Run settings of the shot.
-    pub fn run_settings(&self) -> tessera_sim::RunSettings {
-        tessera_sim::RunSettings {
-            record_every: self.simulation.record_every,
-            extra_time: self.simulation.extra_time,
-        }
+    /// Run settings of the shot (`[run]`).
+    pub fn run_settings(&self) -> RunSettings {
+        self.run.clone()
     }
 
     /// The effects' settings, in order.
     ///
     /// # Errors
-    /// A value the effects crate cannot take (a morph, an unknown name), naming the effect's
-    /// index and key.
+    /// An effect scene files cannot run yet (a morph: it needs a second tracked performance),
+    /// naming the effect's index and key.
     pub fn effect_settings(
         &self,
     ) -> Result<Vec<fx::EffectSettings>, (usize, &'static str, String)> {
-        self.effects
-            .iter()
-            .enumerate()
-            .map(|(i, e)| effect_settings(e).map_err(|(k, m)| (i, k, m)))
-            .collect()
+        for (i, e) in self.effects.iter().enumerate() {
+            if let fx::EffectSettings::Morph(_) = e {
+                return Err((
+                    i,
+                    "kind",
+                    "`morph` is not available in scene files yet: it needs a second tracked \
+                     performance (use tessera-effects' Morph from code)"
+                        .into(),
+                ));
+            }
+        }
+        Ok(self.effects.clone())
     }
 
     /// The props, placed against the performer's path in `tracks` where they ask for it.
     pub fn props(&self, tessellation: &Tessellation, tracks: &CellTracks) -> Vec<Prop> {
-        let path = PathFrame::of(tessellation, tracks, self.simulation.gravity);
+        let path = PathFrame::of(tessellation, tracks, self.simulation.gravity.to_array());
         self.props.iter().map(|p| prop(p, &path)).collect()
     }
 
     /// Checks every range the stages would refuse, returning the key path and message.
     fn check(&self) -> Result<(), (Vec<Seg>, String)> {
+        let frames = self.check_input()?;
+        let capture = self.capture_settings(frames.clone());
+        if let Err(e) = capture.validate() {
+            let mut path = vec![key("capture")];
+            if let tessera_capture::CaptureError::InvalidSetting { name, .. } = &e {
+                path = named(path, name);
+            }
+            return Err((path, e.to_string()));
+        }
+        if let Err(e) = self.cvt.validate() {
+            let mut path = vec![key("cvt")];
+            if let tessera_cvt::CvtError::InvalidSetting { name, .. } = &e {
+                path = named(path, name);
+            }
+            return Err((path, e.to_string()));
+        }
+        self.check_tracking(&frames)?;
+        if let Err(e) = self.sim_settings().validate() {
+            let mut path = vec![key("simulation")];
+            if let tessera_sim::SimError::BadSetting { name, .. } = &e {
+                path = named(path, name);
+            }
+            return Err((path, e.to_string()));
+        }
+        if let Err(e) = self.run.validate() {
+            let mut path = vec![key("run")];
+            if let tessera_sim::SimError::BadSetting { name, .. } = &e {
+                path = named(path, name);
+            }
+            return Err((path, e.to_string()));
+        }
+        let run = |k: &str| vec![key("run"), key(k)];
+        // A shot's tail is bounded here, so that a typing mistake cannot simulate for hours.
+        if self.run.extra_time > 600.0 {
+            return Err((
+                run("extra_time"),
+                format!("{}: must be between 0 and 600 seconds", self.run.extra_time),
+            ));
+        }
+        let identity = PathFrame::identity();
+        for (i, p) in self.props.iter().enumerate() {
+            prop(p, &identity)
+                .validate(i)
+                .map_err(|e| (vec![key("props"), Seg::Index(i)], e.to_string()))?;
+        }
+        let effects = self
+            .effect_settings()
+            .map_err(|(i, k, m)| (vec![key("effects"), Seg::Index(i), key(k)], m))?;
+        for (i, e) in effects.iter().enumerate() {
+            if let Err(err) = e.build(None) {
+                let mut path = vec![key("effects"), Seg::Index(i)];
+                if let tessera_effects::EffectError::BadSetting { name, .. } = &err {
+                    path = named(path, name);
+                }
+                return Err((path, err.to_string()));
+            }
+        }
+        let out = |k: &str| vec![key("outputs"), key(k)];
+        if self.outputs.dir.trim().is_empty() {
+            return Err((out("dir"), "must name a folder".into()));
+        }
+        if self.outputs.name.is_empty()
+            || self.outputs.name.contains(['/', '\\'])
+            || self.outputs.name.starts_with('.')
+        {
+            return Err((
+                out("name"),
+                format!("`{}`: must be a plain file name", self.outputs.name),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks `[input]` and returns the shot's frames.
+    fn check_input(&self) -> Result<Vec<i64>, (Vec<Seg>, String)> {
         let Some(input) = &self.input else {
             return Err((
                 vec![key("input")],
@@ -1385,118 +817,44 @@ impl Scene {
                 format!("{}: must be in (0, 10000] frames per second", input.fps),
             ));
         }
-        let capture = self.capture_settings(frames.clone());
-        if let Err(e) = capture.validate() {
-            let name = match &e {
-                tessera_capture::CaptureError::InvalidSetting { name, .. } => *name,
-                _ => "",
-            };
-            let mut path = vec![key("capture")];
-            path.extend(name.split('.').filter(|s| !s.is_empty()).map(key));
-            return Err((path, e.to_string()));
-        }
-        let cvt = |k: &str| vec![key("cvt"), key(k)];
-        if !(10..=200_000).contains(&self.cvt.cells) {
+        Ok(frames)
+    }
+
+    /// Checks `[tracking]` (and the template frame against the shot's frames).
+    fn check_tracking(&self, frames: &[i64]) -> Result<(), (Vec<Seg>, String)> {
+        let tr = |k: &str| vec![key("tracking"), key(k)];
+        if self.tracking.template_iterations > 1000 {
             return Err((
-                cvt("cells"),
-                format!("{}: must be between 10 and 200 000", self.cvt.cells),
+                tr("template_iterations"),
+                format!("{}: at most 1000", self.tracking.template_iterations),
             ));
         }
-        if self.cvt.iterations > 1000 {
-            return Err((cvt("iterations"), format!("{}: at most 1000", self.cvt.iterations)));
-        }
-        if self.cvt.template_iterations > 1000 {
-            return Err((
-                cvt("template_iterations"),
-                format!("{}: at most 1000", self.cvt.template_iterations),
-            ));
-        }
-        if let Some(t) = self.cvt.template_frame
+        if let Some(t) = self.tracking.template_frame
             && !frames.contains(&t)
         {
+            let shot = self.input.as_ref().map_or("", |i| i.frames.as_str());
             return Err((
-                cvt("template_frame"),
-                format!("frame {t} is not among the shot's frames ({})", input.frames),
+                tr("template_frame"),
+                format!("frame {t} is not among the shot's frames ({shot})"),
             ));
         }
-        let tr = |k: &str| vec![key("tracking"), key(k)];
-        if self.tracking.patches == 0 || self.tracking.patches > self.cvt.cells {
+        let patches = self.tracking.template.patches;
+        if patches == 0 || patches > self.cvt.cells {
             return Err((
-                tr("patches"),
-                format!(
-                    "{}: must be between 1 and the cell count ({})",
-                    self.tracking.patches, self.cvt.cells
-                ),
+                vec![key("tracking"), key("template"), key("patches")],
+                format!("{patches}: must be between 1 and the cell count ({})", self.cvt.cells),
             ));
         }
-        let track_err = |e: tessera_track::TrackError| {
-            let name = match &e {
-                tessera_track::TrackError::InvalidSetting { name, .. } => {
-                    name.rsplit('.').next().unwrap_or(name).to_string()
-                }
-                _ => String::new(),
-            };
-            let mut path = vec![key("tracking")];
-            if !name.is_empty() {
-                path.push(Seg::Key(name));
+        let track_err = |table: &str, e: tessera_track::TrackError| {
+            let mut path = vec![key("tracking"), key(table)];
+            if let tessera_track::TrackError::InvalidSetting { name, .. } = &e {
+                path = named(path, name);
             }
             (path, e.to_string())
         };
-        self.template_settings().validate().map_err(track_err)?;
-        self.track_settings().validate().map_err(track_err)?;
-        let sim = |k: &str| vec![key("simulation"), key(k)];
-        if let Err(e) = self.sim_settings().validate() {
-            let mut path = vec![key("simulation")];
-            if let tessera_sim::SimError::BadSetting { name, .. } = &e {
-                path.extend(name.split('.').map(key));
-            }
-            return Err((path, e.to_string()));
-        }
-        if self.simulation.record_every == 0 {
-            return Err((sim("record_every"), "0: must be at least 1".into()));
-        }
-        if !(self.simulation.extra_time.is_finite()
-            && (0.0..=600.0).contains(&self.simulation.extra_time))
-        {
-            return Err((
-                sim("extra_time"),
-                format!("{}: must be between 0 and 600 seconds", self.simulation.extra_time),
-            ));
-        }
-        let identity = PathFrame::identity();
-        for (i, p) in self.props.iter().enumerate() {
-            prop(p, &identity)
-                .validate(i)
-                .map_err(|e| (vec![key("props"), Seg::Index(i)], e.to_string()))?;
-        }
-        let effects = self
-            .effect_settings()
-            .map_err(|(i, k, m)| (vec![key("effects"), Seg::Index(i), key(k)], m))?;
-        for (i, e) in effects.iter().enumerate() {
-            if let Err(err) = e.build(None) {
-                let mut path = vec![key("effects"), Seg::Index(i)];
-                if let tessera_effects::EffectError::BadSetting { name, .. } = &err {
-                    let first = name.split(['.', ' ', '/']).next().unwrap_or(name);
-                    if !first.is_empty() {
-                        path.push(key(first));
-                    }
-                }
-                return Err((path, err.to_string()));
-            }
-        }
-        let out = |k: &str| vec![key("outputs"), key(k)];
-        if self.outputs.dir.trim().is_empty() {
-            return Err((out("dir"), "must name a folder".into()));
-        }
-        if self.outputs.name.is_empty()
-            || self.outputs.name.contains(['/', '\\'])
-            || self.outputs.name.starts_with('.')
-        {
-            return Err((
-                out("name"),
-                format!("`{}`: must be a plain file name", self.outputs.name),
-            ));
-        }
+        self.tracking.template.validate().map_err(|e| track_err("template", e))?;
+        self.tracking.observe.validate().map_err(|e| track_err("observe", e))?;
+        self.tracking.fit.validate().map_err(|e| track_err("fit", e))?;
         Ok(())
     }
 }
@@ -1506,136 +864,6 @@ fn scene_message(e: PipelineError) -> String {
         PipelineError::Scene { message, .. } => message,
         other => other.to_string(),
     }
-}
-
-fn effect_settings(e: &EffectSection) -> Result<fx::EffectSettings, (&'static str, String)> {
-    let opt = |x: f32| if x > 0.0 { Some(x) } else { None };
-    Ok(match e {
-        EffectSection::Erosion(s) => fx::EffectSettings::Erosion(fx::ErosionSettings {
-            start_time: s.start_time,
-            speed: s.speed,
-            reverse: s.reverse,
-            jitter: s.jitter,
-            seed: s.seed,
-            cells: selection(&s.cells, s.cells_at_time),
-        }),
-        EffectSection::Rupture(s) => fx::EffectSettings::Rupture(fx::RuptureSettings {
-            recall_threshold: opt(s.recall_threshold),
-            contact_threshold: opt(s.contact_threshold),
-            start_time: s.start_time,
-            glue: fx::GlueSettings { enabled: s.glue, ..fx::GlueSettings::default() },
-            cells: selection(&s.cells, s.cells_at_time),
-        }),
-        EffectSection::Heat(s) => fx::EffectSettings::Heat(fx::HeatSettings {
-            source: selection(&s.source, None),
-            source_temperature: s.source_temperature,
-            hold_source: s.hold_source,
-            threshold: s.threshold,
-            diffusivity: s.diffusivity,
-            start_time: s.start_time,
-            cells: selection(&s.cells, s.cells_at_time),
-            ..fx::HeatSettings::default()
-        }),
-        EffectSection::GravityPull(s) => fx::EffectSettings::GravityPull(fx::GravityPullSettings {
-            start_time: s.start_time,
-            duration: s.duration,
-            final_scale: s.final_scale,
-            cells: selection(&s.cells, s.cells_at_time),
-        }),
-        EffectSection::Persistence(s) => {
-            let erosion = match s.erosion.as_str() {
-                "vanish" => fx::GhostErosion::Vanish,
-                "fall" => fx::GhostErosion::Fall,
-                other => {
-                    return Err(("erosion", format!("`{other}`: must be \"vanish\" or \"fall\"")));
-                }
-            };
-            fx::EffectSettings::Persistence(fx::PersistenceSettings {
-                start_time: s.start_time,
-                interval: s.interval,
-                end_time: s.end_time,
-                lifetime: s.lifetime,
-                deceleration: s.deceleration,
-                erosion_start: s.erosion_start,
-                erosion,
-                max_copies: s.max_copies,
-                cells: selection(&s.cells, s.cells_at_time),
-            })
-        }
-        EffectSection::Distortion(s) => {
-            let v = Vec3::from_array;
-            let field = match s.field.as_str() {
-                "twist" => fx::DistortionField::Twist {
-                    origin: v(s.origin),
-                    axis: v(s.axis),
-                    rate: s.rate,
-                },
-                "wave" => fx::DistortionField::Wave {
-                    direction: v(s.direction),
-                    amplitude: v(s.amplitude),
-                    wavelength: s.wavelength,
-                    speed: s.wave_speed,
-                },
-                "inflate" => fx::DistortionField::Inflate { center: v(s.origin), factor: s.factor },
-                other => {
-                    return Err((
-                        "field",
-                        format!("`{other}`: must be \"twist\", \"wave\" or \"inflate\""),
-                    ));
-                }
-            };
-            let space = match s.space.as_str() {
-                "rest" => fx::DistortionSpace::Rest,
-                "world" => fx::DistortionSpace::World,
-                other => {
-                    return Err(("space", format!("`{other}`: must be \"rest\" or \"world\"")));
-                }
-            };
-            fx::EffectSettings::Distortion(fx::DistortionSettings {
-                field,
-                space,
-                strength: s.strength,
-                start_time: s.start_time,
-                ramp: s.ramp,
-                cells: selection(&s.cells, s.cells_at_time),
-            })
-        }
-        EffectSection::Reassembly(s) => {
-            let order = match s.order.as_str() {
-                "inside_out" => fx::ReassemblyOrder::InsideOut,
-                "outside_in" => fx::ReassemblyOrder::OutsideIn,
-                "last_released_first" => fx::ReassemblyOrder::LastReleasedFirst,
-                "first_released_first" => fx::ReassemblyOrder::FirstReleasedFirst,
-                "nearest" => fx::ReassemblyOrder::Nearest,
-                other => {
-                    return Err((
-                        "order",
-                        format!(
-                            "`{other}`: must be inside_out, outside_in, last_released_first, \
-                             first_released_first or nearest"
-                        ),
-                    ));
-                }
-            };
-            fx::EffectSettings::Reassembly(fx::ReassemblySettings {
-                start_time: s.start_time,
-                spread: s.spread,
-                ramp: s.ramp,
-                initial_scale: s.initial_scale,
-                pass_through: s.pass_through,
-                order,
-                cells: selection(&s.cells, s.cells_at_time),
-            })
-        }
-        EffectSection::Morph(_) => {
-            return Err((
-                "kind",
-                "`morph` is not available in scene files yet: it needs a second tracked \
-                 performance (use tessera-effects' Morph from code)"
-                    .into(),
-            ));
-        }
-    })
 }
 
 /// The frame of [`PropFrame::Path`]: the middle of the performer's path on the ground.
@@ -1774,12 +1002,88 @@ mod tests {
 
     const GOOD: &str = "[input]\nsource = \"builtin:runner\"\nframes = \"1-10\"\n";
 
+    /// Every effect kind with its `kind` name.
+    fn every_effect_default() -> Vec<fx::EffectSettings> {
+        vec![
+            fx::EffectSettings::Erosion(Default::default()),
+            fx::EffectSettings::Rupture(Default::default()),
+            fx::EffectSettings::Heat(Default::default()),
+            fx::EffectSettings::GravityPull(Default::default()),
+            fx::EffectSettings::Persistence(Default::default()),
+            fx::EffectSettings::Distortion(Default::default()),
+            fx::EffectSettings::Reassembly(Default::default()),
+            fx::EffectSettings::Morph(Default::default()),
+        ]
+    }
+
     #[test]
     fn a_minimal_scene_parses_with_defaults() {
         let s = Scene::parse(GOOD, "t.toml").unwrap();
         assert_eq!(s.frames().unwrap(), (1..=10).collect::<Vec<_>>());
         assert_eq!(s.cvt.cells, 5000);
         assert!(s.effects.is_empty());
+    }
+
+    #[test]
+    fn empty_tables_give_the_stage_crates_defaults() {
+        let text = format!(
+            "{GOOD}[capture]\n[cvt]\n[tracking]\n[tracking.template]\n[tracking.observe]\n\
+             [tracking.fit]\n[simulation]\n[run]\n"
+        );
+        let s = Scene::parse(&text, "t.toml").unwrap();
+        let capture = CaptureSettings::default();
+        assert_eq!(s.capture_settings(capture.frames.clone()), capture);
+        assert_eq!(s.cvt, CvtSettings::default());
+        assert_eq!(s.tracking.template, TemplateSettings::default());
+        assert_eq!(s.tracking.observe, ObserveSettings::default());
+        assert_eq!(s.tracking.fit, TrackSettings::default());
+        assert_eq!(s.simulation, SimSettings::default());
+        assert_eq!(s.run, RunSettings::default());
+        // Every effect from a table holding only its kind.
+        for effect in every_effect_default() {
+            let text = format!("{GOOD}[[effects]]\nkind = \"{}\"\n", effect.name());
+            let doc: toml::Table = toml::from_str(&text).unwrap();
+            let scene = Scene::deserialize(toml::Value::Table(doc)).unwrap();
+            assert_eq!(scene.effects, [effect.clone()], "{}", effect.name());
+            if !matches!(effect, fx::EffectSettings::Morph(_)) {
+                assert_eq!(Scene::parse(&text, "t.toml").unwrap().effects, [effect]);
+            }
+        }
+    }
+
+    #[test]
+    fn every_settings_type_round_trips_through_the_scene_file() {
+        let mut scene = Scene::demo("1-40", 800, 20_000);
+        scene.capture.noise = 0.003;
+        scene.capture.actor.height = 1.7;
+        scene.cvt.optimizer.iterations = 7;
+        scene.tracking.template_frame = Some(3);
+        scene.tracking.template.surface_points = 4000;
+        scene.tracking.observe.seed = 5;
+        scene.tracking.fit.window = 6;
+        scene.simulation.ground = None;
+        scene.simulation.length_unit = Some(0.03);
+        scene.simulation.recall.stiffness_hz = 7.5;
+        scene.run.record_every = 2;
+        let mut effects = every_effect_default();
+        if let fx::EffectSettings::Rupture(r) = &mut effects[1] {
+            r.recall_threshold = None;
+            r.contact_threshold = Some(150.0);
+            r.glue.enabled = true;
+            r.cells = fx::Selection {
+                region: fx::Region::Top { axis: Vec3::Y, fraction: 0.3 },
+                frame: fx::RegionFrame::AcquiredAt(1.5),
+            };
+        }
+        if let fx::EffectSettings::Distortion(d) = &mut effects[5] {
+            d.field =
+                fx::DistortionField::Inflate { center: Vec3::new(0.0, 1.0, 0.5), factor: 0.3 };
+        }
+        scene.effects = effects;
+        let text = toml::to_string(&scene).unwrap();
+        let doc: toml::Table = toml::from_str(&text).unwrap();
+        let back = Scene::deserialize(toml::Value::Table(doc)).unwrap();
+        assert_eq!(back, scene, "{text}");
     }
 
     #[test]
@@ -1791,6 +1095,8 @@ mod tests {
         assert_eq!((line, key.as_str()), (6, "effects[0].sped"));
         let (line, key, _) = err(&format!("{GOOD}[outputz]\ndir = \"x\"\n"));
         assert_eq!((line, key.as_str()), (4, "outputz"));
+        let (line, key, _) = err(&format!("{GOOD}[simulation.recall]\nstiffnes_hz = 3.0\n"));
+        assert_eq!((line, key.as_str()), (5, "simulation.recall.stiffnes_hz"));
     }
 
     #[test]
@@ -1805,10 +1111,67 @@ mod tests {
         assert_eq!((line, key.as_str()), (6, "effects[0].speed"));
         let (line, key, _) = err(&format!("{GOOD}[simulation]\nsubsteps = 0\n"));
         assert_eq!((line, key.as_str()), (5, "simulation.substeps"));
-        let (line, key, _) = err(&format!("{GOOD}[cvt]\ntemplate_frame = 40\n"));
-        assert_eq!((line, key.as_str()), (5, "cvt.template_frame"));
+        let (line, key, _) = err(&format!("{GOOD}[tracking]\ntemplate_frame = 40\n"));
+        assert_eq!((line, key.as_str()), (5, "tracking.template_frame"));
+        let (line, key, _) = err(&format!("{GOOD}[cvt]\ncells = 3\n"));
+        assert_eq!((line, key.as_str()), (5, "cvt.cells"));
         let (line, key, _) = err(&format!("{GOOD}[[effects]]\nkind = \"explode\"\n"));
         assert_eq!((line, key.as_str()), (5, "effects[0].kind"));
+        let (line, key, m) = err(&format!("{GOOD}[[effects]]\nkind = \"morph\"\n"));
+        assert_eq!((line, key.as_str()), (5, "effects[0].kind"), "{m}");
+        let (line, key, m) = err(&format!(
+            "{GOOD}[[effects]]\nkind = \"rupture\"\nglue = {{ enabled = true, carry = 2.0 }}\n"
+        ));
+        assert_eq!((line, key.as_str()), (6, "effects[0].glue.carry"), "{m}");
+    }
+
+    #[test]
+    fn old_keys_name_their_replacement() {
+        let cases: &[(&str, &str, &str)] = &[
+            ("[cvt]\niterations = 5\n", "cvt.iterations", "cvt.optimizer.iterations"),
+            ("[cvt]\ntemplate_frame = 2\n", "cvt.template_frame", "tracking.template_frame"),
+            ("[tracking]\npatches = 20\n", "tracking.patches", "tracking.template.patches"),
+            ("[tracking]\nwindow = 4\n", "tracking.window", "tracking.fit.window"),
+            ("[simulation]\nextra_time = 1.0\n", "simulation.extra_time", "run.extra_time"),
+            ("[simulation]\nground = false\n", "simulation.ground", "\"off\""),
+            (
+                "[simulation]\nground_friction = 0.5\n",
+                "simulation.ground_friction",
+                "simulation.ground.friction",
+            ),
+            (
+                "[[effects]]\nkind = \"erosion\"\ncells_at_time = 1.0\n",
+                "effects[0].cells_at_time",
+                "cells.at_time",
+            ),
+            (
+                "[[effects]]\nkind = \"erosion\"\ncells = { kind = \"boundary\" }\n",
+                "effects[0].cells",
+                "cells.region",
+            ),
+            ("[[effects]]\nkind = \"rupture\"\nglue = true\n", "effects[0].glue", "glue.enabled"),
+            (
+                "[[effects]]\nkind = \"rupture\"\nrecall_threshold = 0.0\n",
+                "effects[0].recall_threshold",
+                "\"off\"",
+            ),
+            (
+                "[[effects]]\nkind = \"distortion\"\nfield = \"inflate\"\n",
+                "effects[0].field",
+                "kind = \"twist\"",
+            ),
+            (
+                "[[effects]]\nkind = \"distortion\"\nfactor = 1.2\n",
+                "effects[0].factor",
+                "field.factor",
+            ),
+        ];
+        for (text, old, new) in cases {
+            let (line, key, msg) = err(&format!("{GOOD}{text}"));
+            assert_eq!(key, *old, "{msg}");
+            assert!(line >= 4, "{old}: line {line}");
+            assert!(msg.contains(new), "{old}: {msg}");
+        }
     }
 
     #[test]

@@ -41,7 +41,7 @@ use crate::renderer::{
     RenderSettings, Renderer, body_colors, read_texture_rgba, save_png,
 };
 use crate::scene::{Scene, SceneSource};
-use crate::settings::{SettingVisitor, walk_effect, walk_sim};
+use tessera_core::settings::{SettingVisitor, Walk};
 
 /// What the viewer shows: a tessellation and one frame of per-body data.
 #[derive(Debug, Clone, Default)]
@@ -473,16 +473,7 @@ impl ViewerApp {
     /// pipeline scene keeps its other tables. Sets the status line.
     pub fn save_scene(&mut self, path: &std::path::Path) {
         match self.scene().map(|s| s.save(path)) {
-            Some(Ok(lost)) if lost.is_empty() => {
-                self.set_status(format!("saved {}", path.display()));
-            }
-            Some(Ok(lost)) => {
-                self.set_status(format!(
-                    "saved {}; not written: {}",
-                    path.display(),
-                    lost.join("; ")
-                ));
-            }
+            Some(Ok(())) => self.set_status(format!("saved {}", path.display())),
             Some(Err(e)) => self.set_error(format!("save failed: {e}")),
             None => self.set_error("a fixed scene has no settings to save".into()),
         }
@@ -810,7 +801,7 @@ impl ViewerApp {
             ui.checkbox(&mut slot.enabled, name);
             egui::CollapsingHeader::new(format!("{name} settings"))
                 .default_open(false)
-                .show(ui, |ui| walk_effect(&mut slot.settings, &mut PanelVisitor { ui }));
+                .show(ui, |ui| slot.settings.walk(&mut PanelVisitor::new(ui)));
         }
     }
 
@@ -907,7 +898,7 @@ impl ViewerApp {
                     }
                 });
                 egui::CollapsingHeader::new("Simulation").default_open(false).show(ui, |ui| {
-                    walk_sim(&mut live.edited.sim, &mut PanelVisitor { ui });
+                    live.edited.sim.walk(&mut PanelVisitor::new(ui));
                 });
             }
             egui::CollapsingHeader::new("View")
@@ -1196,9 +1187,28 @@ impl ViewerApp {
     }
 }
 
-/// Draws a widget per setting (see [`crate::settings`]).
+/// Draws a widget per setting, walking the settings types of the stage crates (see
+/// [`tessera_core::settings`]); a field inside a nested table is labelled with its dotted key
+/// (`cells.region.kind`), as the scene file writes it.
 struct PanelVisitor<'a> {
     ui: &'a mut egui::Ui,
+    path: Vec<String>,
+}
+
+impl<'a> PanelVisitor<'a> {
+    fn new(ui: &'a mut egui::Ui) -> Self {
+        PanelVisitor { ui, path: Vec::new() }
+    }
+
+    /// The field's full key.
+    fn label(&self, name: &str) -> String {
+        let mut key = self.path.join(".");
+        if !key.is_empty() {
+            key.push('.');
+        }
+        key.push_str(name);
+        key
+    }
 }
 
 impl SettingVisitor for PanelVisitor<'_> {
@@ -1209,8 +1219,9 @@ impl SettingVisitor for PanelVisitor<'_> {
         range: std::ops::RangeInclusive<f64>,
         unit: &str,
     ) {
-        let mut slider =
-            egui::Slider::new(value, range).text(name).clamping(egui::SliderClamping::Never);
+        let mut slider = egui::Slider::new(value, range)
+            .text(self.label(name))
+            .clamping(egui::SliderClamping::Never);
         if !unit.is_empty() {
             slider = slider.suffix(format!(" {unit}"));
         }
@@ -1218,37 +1229,49 @@ impl SettingVisitor for PanelVisitor<'_> {
     }
 
     fn switch(&mut self, name: &str, value: &mut bool) {
-        self.ui.checkbox(value, name);
+        self.ui.checkbox(value, self.label(name));
+    }
+
+    fn toggle(&mut self, name: &str, on: &mut bool) {
+        self.ui.checkbox(on, format!("{} on", self.label(name)));
     }
 
     fn count(&mut self, name: &str, value: &mut u64, range: std::ops::RangeInclusive<u64>) {
+        let text = self.label(name);
         self.ui
-            .add(egui::Slider::new(value, range).text(name).clamping(egui::SliderClamping::Never));
+            .add(egui::Slider::new(value, range).text(text).clamping(egui::SliderClamping::Never));
     }
 
     fn choice(&mut self, name: &str, value: &mut usize, options: &[&str]) {
+        let label = self.label(name);
         let current = options.get(*value).copied().unwrap_or("?");
-        egui::ComboBox::new(self.ui.scope_id().with(name), name).selected_text(current).show_ui(
+        egui::ComboBox::new(self.ui.scope_id().with(&label), label).selected_text(current).show_ui(
             self.ui,
             |ui| {
                 for (i, option) in options.iter().enumerate() {
-                    // "custom" regions come from code or files; they cannot be picked.
-                    if *option != "custom" || i == *value {
-                        ui.selectable_value(value, i, *option);
-                    }
+                    ui.selectable_value(value, i, *option);
                 }
             },
         );
     }
 
     fn vector(&mut self, name: &str, value: &mut Vec3, range: std::ops::RangeInclusive<f32>) {
+        let text = self.label(name);
         self.ui.horizontal(|ui| {
-            let label = ui.label(name);
+            let label = ui.label(text);
             for c in 0..3 {
                 ui.add(egui::DragValue::new(&mut value[c]).speed(0.01).range(range.clone()))
                     .labelled_by(label.id);
             }
         });
+    }
+
+    fn enter(&mut self, name: &str) {
+        self.path.push(name.to_owned());
+    }
+
+    fn leave(&mut self) {
+        self.path.pop();
     }
 }
 

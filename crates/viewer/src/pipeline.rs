@@ -6,10 +6,9 @@
 //!   file ([`crate::scene`]) never has one.
 //! - [`live_settings`]: the scene's `[simulation]` and `[[effects]]` as the viewer's settings
 //!   (the scene's effects first, in the scene's order and switched on, then one slot, off, for
-//!   each effect the scene does not use). [`apply_settings`] is the way back; it names every
-//!   setting the scene file has no key for (the heat weighting, the glue's tuning, ...) so
-//!   the caller can say what was not written. A morph cannot be written: pipeline scene files
-//!   do not hold a second performance yet.
+//!   each effect the scene does not use). [`apply_settings`] is the way back. A morph cannot be written: pipeline scene files
+//!   do not hold a second performance yet. Both ways are plain copies: the scene file is the
+//!   serde form of the same settings types the viewer edits.
 //! - [`scene_text`]: the file's text with its `[simulation]` and `[[effects]]` tables
 //!   replaced and every other table (input, capture, CVT, tracking, props, outputs, cache)
 //!   kept as written, comments included. The result is parsed again and compared with the
@@ -29,9 +28,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, TryRecvError};
 
 use tessera_effects::EffectSettings;
-use tessera_pipeline::scene::{EffectSection, SimulationSection};
 use tessera_pipeline::{PipelineError, Scene as PipelineScene};
 pub use tessera_pipeline::{Progress, Stage, StageReport, TrackedShot};
+use tessera_sim::{RunSettings, SimSettings};
 
 use crate::ViewerError;
 use crate::live::{EffectSlot, LiveSettings, Shot};
@@ -72,89 +71,39 @@ pub fn live_settings(scene: &PipelineScene, path: &Path) -> Result<LiveSettings,
     Ok(LiveSettings {
         sim,
         effects: slots,
-        record_every: scene.simulation.record_every.max(1),
-        extra_time: scene.simulation.extra_time,
+        record_every: scene.run.record_every.max(1),
+        extra_time: scene.run.extra_time,
     })
 }
 
-/// Writes the viewer's `settings` into the scene's `[simulation]` and `[[effects]]` (the
-/// enabled effects, in the viewer's order); the scene's thread count is kept. Returns a line
-/// for every setting that the scene file has no key for and that differs from what the file
-/// will give (those settings are not written).
+/// Writes the viewer's `settings` into the scene's `[simulation]`, `[run]` and `[[effects]]`
+/// (the enabled effects, in the viewer's order); the scene's thread count is kept. Every
+/// setting has its key in the scene file (the scene file is the serde form of the same types),
+/// so nothing is lost.
 ///
 /// # Errors
 /// [`ViewerError::Scene`] when an enabled effect cannot be written to a scene file (a morph).
 pub fn apply_settings(
     scene: &mut PipelineScene,
     settings: &LiveSettings,
-) -> Result<Vec<String>, ViewerError> {
-    let mut lost = Vec::new();
-    let s = &settings.sim;
-    let threads = scene.simulation.threads;
-    let ground_friction = s.ground.map_or(scene.simulation.ground_friction, |m| m.friction);
-    scene.simulation = SimulationSection {
-        step_hz: s.step_hz,
-        substeps: s.substeps,
-        gravity: s.gravity.to_array(),
-        threads,
-        density: s.density,
-        shrink: s.shrink,
-        collider_vertices: s.collider_vertices,
-        length_unit: s.length_unit,
-        ground: s.ground.is_some(),
-        ground_height: s.ground_height,
-        ground_friction,
-        cell_friction: s.cell_material.friction,
-        cell_restitution: s.cell_material.restitution,
-        record_every: settings.record_every.max(1),
-        extra_time: settings.extra_time,
-        recall: tessera_pipeline::scene::RecallSection {
-            stiffness_hz: s.recall.stiffness_hz,
-            damping_ratio: s.recall.damping_ratio,
-            feed_forward: s.recall.feed_forward,
-            gravity_compensation: s.recall.gravity_compensation,
-            rotation: s.recall.rotation,
-        },
-        collisions: tessera_pipeline::scene::CollisionsSection {
-            attached_vs_ground: s.collisions.attached_vs_ground,
-            attached_vs_props: s.collisions.attached_vs_props,
-            copies_vs_cells: s.collisions.copies_vs_cells,
-        },
-    };
-    let mut back = scene.sim_settings();
-    back.threads = s.threads;
-    if back != *s {
-        lost.push(
-            "simulation: settings without a scene-file key (ground restitution, speed limits, \
-             CCD, sleeping) keep the file's defaults"
+) -> Result<(), ViewerError> {
+    let enabled: Vec<EffectSettings> =
+        settings.effects.iter().filter(|e| e.enabled).map(|e| e.settings.clone()).collect();
+    if enabled.iter().any(|e| matches!(e, EffectSettings::Morph(_))) {
+        return Err(ViewerError::Scene {
+            path: "(pipeline scene)".into(),
+            reason: "the morph effect cannot be written to a pipeline scene file (it needs a \
+                     second tracked performance, which scene files do not hold yet); switch it \
+                     off to save or export"
                 .to_owned(),
-        );
+        });
     }
-    let mut sections = Vec::new();
-    for slot in settings.effects.iter().filter(|e| e.enabled) {
-        let section = EffectSection::from_settings(&slot.settings).ok_or_else(|| {
-            let reason = match &slot.settings {
-                EffectSettings::Morph(_) => "the morph effect cannot be written to a pipeline \
-                     scene file (it needs a second tracked performance, which scene files do \
-                     not hold yet); switch it off to save or export"
-                    .to_owned(),
-                other => format!("the {} effect has no scene-file section", other.name()),
-            };
-            ViewerError::Scene { path: "(pipeline scene)".into(), reason }
-        })?;
-        let probe = PipelineScene { effects: vec![section.clone()], ..PipelineScene::default() };
-        match probe.effect_settings() {
-            Ok(v) if v.first() == Some(&slot.settings) => {}
-            _ => lost.push(format!(
-                "{}: settings without a scene-file key (e.g. the heat weighting, the glue's \
-                 tuning) keep the file's defaults",
-                slot.settings.name()
-            )),
-        }
-        sections.push(section);
-    }
-    scene.effects = sections;
-    Ok(lost)
+    let threads = scene.simulation.threads;
+    scene.simulation = SimSettings { threads, ..settings.sim.clone() };
+    scene.run =
+        RunSettings { record_every: settings.record_every.max(1), extra_time: settings.extra_time };
+    scene.effects = enabled;
+    Ok(())
 }
 
 /// `x` as the shortest decimal that gives the same `f32`, when `x` holds an `f32` exactly
@@ -176,19 +125,28 @@ fn tidy(value: &mut toml::Value) {
 /// The `[simulation]` and `[[effects]]` tables of `scene` as TOML text (`effects` left out
 /// when there is none; default `cells` regions left out).
 fn sections_text(scene: &PipelineScene, tidy_floats: bool) -> Result<(String, String), String> {
-    let mut sim = toml::Value::try_from(&scene.simulation).map_err(|e| e.to_string())?;
-    if tidy_floats {
-        tidy(&mut sim);
-    }
     let mut root = toml::Table::new();
-    root.insert("simulation".into(), sim);
+    for (key, value) in [
+        ("simulation", toml::Value::try_from(&scene.simulation)),
+        ("run", toml::Value::try_from(&scene.run)),
+    ] {
+        let mut value = value.map_err(|e| e.to_string())?;
+        if tidy_floats {
+            tidy(&mut value);
+        }
+        root.insert(key.into(), value);
+    }
     let sim_text = toml::to_string(&root).map_err(|e| e.to_string())?;
     let mut effects = Vec::new();
     for e in &scene.effects {
         let mut value = toml::Value::try_from(e).map_err(|e| e.to_string())?;
+        // A selection of every cell in the rest pose is the default: leave it out.
         if let toml::Value::Table(t) = &mut value
-            && t.get("cells").and_then(|c| c.get("kind")).and_then(toml::Value::as_str)
-                == Some("all")
+            && t.get("cells").and_then(|c| c.as_table()).is_some_and(|c| {
+                c.get("at_time").is_none()
+                    && c.get("region").and_then(|r| r.get("kind")).and_then(toml::Value::as_str)
+                        == Some("all")
+            })
         {
             t.remove("cells");
         }
@@ -256,7 +214,7 @@ fn classify(text: &str) -> (Vec<(LineKind, String)>, bool) {
             if !seen_header {
                 let key = trimmed.split(['=', '.']).next().unwrap_or("").trim();
                 let key = key.trim_matches(['"', '\'']);
-                if key == "simulation" || key == "effects" {
+                if key == "simulation" || key == "run" || key == "effects" {
                     root_conflict = true;
                 }
             }
@@ -349,12 +307,15 @@ fn splice(original: &str, sim_text: &str, effects_text: &str) -> Option<String> 
     };
     for c in &chunks {
         match c.group.as_str() {
-            "simulation" | "effects" => {
-                let done = if c.group == "simulation" { &mut sim_done } else { &mut fx_done };
+            // `sim_text` holds both `[simulation]` and `[run]`: it goes where the first of
+            // them stood, and the other's tables are dropped.
+            "simulation" | "run" | "effects" => {
+                let is_sim = c.group != "effects";
+                let done = if is_sim { &mut sim_done } else { &mut fx_done };
                 if !*done {
                     *done = true;
                     out.extend(lines[c.start..c.header].iter().map(|s| (*s).to_owned()));
-                    let text = if c.group == "simulation" { sim_text } else { effects_text };
+                    let text = if is_sim { sim_text } else { effects_text };
                     if !text.is_empty() {
                         push_block(&mut out, text);
                     }
@@ -379,8 +340,8 @@ fn splice(original: &str, sim_text: &str, effects_text: &str) -> Option<String> 
     Some(text)
 }
 
-/// The text of the scene file `original` (as read) with `scene`'s `[simulation]` and
-/// `[[effects]]` in place of its own, every other table kept as written. The result parses
+/// The text of the scene file `original` (as read) with `scene`'s `[simulation]`, `[run]`
+/// and `[[effects]]` in place of its own, every other table kept as written. The result parses
 /// back to `scene` (checked); when the splice cannot give that, the document's own tables are
 /// rewritten with the two replaced (comments are then lost).
 ///
@@ -407,7 +368,7 @@ pub fn scene_text(original: &str, scene: &PipelineScene) -> Result<String, Viewe
     };
     let root = match original.parse::<toml::Table>() {
         Ok(mut root) => {
-            for key in ["simulation", "effects"] {
+            for key in ["simulation", "run", "effects"] {
                 root.remove(key);
                 if let Some(v) = full.get(key) {
                     root.insert(key.into(), v.clone());
@@ -648,7 +609,7 @@ mod tests {
         assert_eq!(settings.extra_time, 1.0);
         // Unchanged settings give the same scene back.
         let mut same = scene.clone();
-        assert!(apply_settings(&mut same, &settings).unwrap().is_empty());
+        apply_settings(&mut same, &settings).unwrap();
         assert_eq!(same, scene);
         // A change: erosion speed, heat on, the recall softer.
         if let Some(EffectSettings::Erosion(e)) =
@@ -661,8 +622,7 @@ mod tests {
         settings.sim.recall.stiffness_hz = 6.5;
         settings.extra_time = 0.25;
         let mut changed = scene.clone();
-        let lost = apply_settings(&mut changed, &settings).unwrap();
-        assert!(lost.is_empty(), "{lost:?}");
+        apply_settings(&mut changed, &settings).unwrap();
         let out = scene_text(&text, &changed).unwrap();
         let back = PipelineScene::parse(&out, "saved").unwrap();
         assert_eq!(back, changed);

@@ -193,19 +193,16 @@ impl Scene {
         })
     }
 
-    /// For a pipeline scene, the pipeline's scene with [`Scene::settings`] written into it,
-    /// and a line for every setting its file has no key for (see
-    /// [`crate::pipeline::apply_settings`]); `None` for the other sources.
+    /// For a pipeline scene, the pipeline's scene with [`Scene::settings`] written into it
+    /// (see [`crate::pipeline::apply_settings`]); `None` for the other sources.
     ///
     /// # Errors
     /// An enabled effect that a scene file cannot hold (a morph).
-    pub fn pipeline_scene(
-        &self,
-    ) -> Result<Option<(tessera_pipeline::Scene, Vec<String>)>, ViewerError> {
+    pub fn pipeline_scene(&self) -> Result<Option<tessera_pipeline::Scene>, ViewerError> {
         let SceneSource::Pipeline(p) = &self.source else { return Ok(None) };
         let mut scene = p.scene.clone();
-        let lost = crate::pipeline::apply_settings(&mut scene, &self.settings)?;
-        Ok(Some((scene, lost)))
+        crate::pipeline::apply_settings(&mut scene, &self.settings)?;
+        Ok(Some(scene))
     }
 
     /// The scene as a scene file's text: for a pipeline scene, the file as read with its
@@ -244,17 +241,14 @@ impl Scene {
         Ok(toml::Table::to_string(&root))
     }
 
-    /// Writes the scene file to `path` atomically (a temporary file, then a rename). Returns,
-    /// for a pipeline scene, a line for every edited setting its file has no key for (not
-    /// written); empty otherwise.
+    /// Writes the scene file to `path` atomically (a temporary file, then a rename).
     ///
     /// # Errors
     /// [`ViewerError::Write`] when the file cannot be written; for a pipeline scene, an
     /// enabled morph (scene files cannot hold one).
-    pub fn save(&self, path: &Path) -> Result<Vec<String>, ViewerError> {
+    pub fn save(&self, path: &Path) -> Result<(), ViewerError> {
         let text = self.to_toml()?;
-        crate::pipeline::write_atomic(path, &text)?;
-        Ok(self.pipeline_scene()?.map(|(_, lost)| lost).unwrap_or_default())
+        crate::pipeline::write_atomic(path, &text)
     }
 
     /// Runs the pipeline's simulation and export of the edited settings (the earlier stages
@@ -265,7 +259,7 @@ impl Scene {
     /// or track files have no pipeline scene to export); the pipeline's errors, or
     /// `Cancelled` when `progress` asked to stop.
     pub fn export(&self, progress: ProgressCallback<'_>) -> Result<RunReport, ViewerError> {
-        let Some((scene, _)) = self.pipeline_scene()? else {
+        let Some(scene) = self.pipeline_scene()? else {
             return Err(scene_error(
                 self.path.as_deref().unwrap_or(Path::new("(scene)")),
                 "exporting runs the pipeline, which needs a pipeline scene file (a TOML file \

@@ -19,7 +19,8 @@ use common::render_state;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use tessera_effects::EffectSettings;
-use tessera_pipeline::scene::{EffectSection, ErosionSection, MeshesOutput};
+use tessera_effects::ErosionSettings;
+use tessera_pipeline::scene::MeshesOutput;
 use tessera_pipeline::{Stage, StageStatus};
 use tessera_viewer::scene::{Scene, SceneSource};
 use tessera_viewer::{ViewerApp, ViewerOptions, ViewerScene};
@@ -29,15 +30,16 @@ use tessera_viewer::{ViewerApp, ViewerOptions, ViewerScene};
 fn tiny_scene(dir: &Path) -> tessera_pipeline::Scene {
     let mut s = tessera_pipeline::Scene::demo("1-3", 80, 4000);
     s.capture.actor.resolution = 0.04;
-    s.tracking.patches = 4;
-    s.tracking.surface_points = 400;
-    s.cvt.template_iterations = 3;
-    s.cvt.iterations = 1;
-    s.simulation.extra_time = 0.1;
-    s.effects = vec![EffectSection::Erosion(ErosionSection {
+    s.tracking.template.patches = 4;
+    s.tracking.template.surface_points = 400;
+    s.tracking.observe.surface_points = 400;
+    s.tracking.template_iterations = 3;
+    s.cvt.optimizer.iterations = 1;
+    s.run.extra_time = 0.1;
+    s.effects = vec![EffectSettings::Erosion(ErosionSettings {
         start_time: 0.0,
         speed: 0.2,
-        ..ErosionSection::default()
+        ..ErosionSettings::default()
     })];
     s.outputs.dir = dir.join("out").to_string_lossy().into_owned();
     s.outputs.usd = false;
@@ -101,7 +103,7 @@ fn a_pipeline_scene_loads_saves_and_exports_through_the_scene_api() {
     {
         e.speed = 0.35;
     }
-    assert!(scene.save(&path).unwrap().is_empty());
+    scene.save(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.starts_with("# a tiny shot for the viewer's tests\n"), "{text}");
     let back = Scene::open(&path).unwrap();
@@ -196,15 +198,7 @@ fn the_panel_opens_a_pipeline_scene_with_progress_saves_exports_and_cancels() {
     harness.run_steps(2);
     assert!(!harness.state().status_is_error(), "{}", harness.state().status());
     let saved = tessera_pipeline::Scene::read(&path).unwrap();
-    let kinds: Vec<&str> = saved
-        .effects
-        .iter()
-        .map(|e| match e {
-            EffectSection::Erosion(_) => "erosion",
-            EffectSection::Heat(_) => "heat",
-            _ => "other",
-        })
-        .collect();
+    let kinds: Vec<&str> = saved.effects.iter().map(|e| e.name()).collect();
     assert_eq!(kinds, ["erosion", "heat"]);
     assert_eq!(saved.outputs, tiny_scene(dir.path()).outputs);
 
