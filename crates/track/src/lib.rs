@@ -84,6 +84,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod codec;
 pub mod error;
 pub mod fit;
 pub mod geometry;
