@@ -4,7 +4,9 @@
 //!   effects, outputs, cache. [`Scene::parse`] names the key and line of every error.
 //! - [`run`]: the stages (capture -> per-frame CVT -> template and tracking -> simulation
 //!   with effects -> export), each result cached on disk under a stable hash of its inputs
-//!   and settings ([`run_scene`], progress through a callback, [`RunReport`] per stage).
+//!   and settings ([`run_scene`], progress through a callback, [`RunReport`] per stage); each
+//!   stage is a module of the private `stages` folder, all going through one cached-stage
+//!   helper.
 //! - [`cache`]: the cache's checked, atomically written entries; [`hash`]: the stable hash.
 //! - [`export`]: glTF 2.0 binary, USD text, SideFX Labs rigid vertex animation textures,
 //!   per-frame PLY/OBJ mesh sequences and per-frame Houdini points.
@@ -45,6 +47,7 @@ pub mod export;
 pub mod hash;
 pub mod run;
 pub mod scene;
+mod stages;
 
 pub use error::PipelineError;
 pub use export::{

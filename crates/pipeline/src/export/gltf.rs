@@ -33,7 +33,7 @@ use gltf::json;
 use json::validation::{Checked::Valid, USize64};
 use tessera_core::CellState;
 
-use super::common::{self, FlatMesh, body_names, flag_runs, release};
+use super::common::{self, Checked, FlatMesh, body_names, flag_runs, release};
 use super::{ExportError, ExportInput, ExportSummary, FrameRange, Progress};
 
 /// Settings of [`export_gltf`].
@@ -120,11 +120,64 @@ fn write_gltf_to(
             return Err(ExportError::BadTime { frame: c.number(f), time, format: "glTF" });
         }
     }
-    let names = body_names(c.rec);
-    let nf = c.frames.len();
+    // The order of the sections below is the order of the file's materials, meshes, views
+    // and accessors.
     let mut glb = GlbBuilder::new();
+    let material_of_body = push_materials(&mut glb, &c, settings);
+    let meshes = push_meshes(&mut glb, &c, settings, &material_of_body);
+    let keys = push_keys(&mut glb, &c, settings);
+    let names = body_names(c.rec);
+    let mut animation = json::Animation {
+        extensions: None,
+        extras: None,
+        channels: Vec::new(),
+        name: Some("simulation".into()),
+        samplers: Vec::new(),
+    };
+    let mut children = Vec::with_capacity(c.bodies);
+    let mut hidden_rank = 0usize;
+    for b in 0..c.bodies {
+        let node = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
+        children.push(node);
+        let mesh = meshes.mesh_of[&(c.cell(b), material_of_body[b])];
+        glb.root.nodes.push(body_node(&c, settings, &keys, b, mesh, names[b].clone())?);
+        hidden_rank += keys.push_channels(&mut glb, &mut animation, node, b, hidden_rank);
+        if let Some(p) = progress.as_mut()
+            && (b % 256 == 255 || b + 1 == c.bodies)
+        {
+            p(b + 1, c.bodies);
+        }
+    }
+    let parent = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
+    glb.root.nodes.push(json::Node {
+        name: Some("cells".into()),
+        children: Some(children),
+        ..Default::default()
+    });
+    glb.root.animations.push(animation);
+    let frames: Vec<i64> = c.frames.iter().map(|&f| c.number(f)).collect();
+    glb.root.scenes.push(json::Scene {
+        extensions: None,
+        extras: Some(raw_json(&serde_json::json!({ "fps": c.rec.fps, "frames": frames }))?),
+        name: Some("tessera".into()),
+        nodes: vec![parent],
+    });
+    glb.root.scene = Some(json::Index::new(0));
+    let bytes = glb.finish(out, path)?;
+    Ok(ExportSummary {
+        files: Vec::new(),
+        skipped: Vec::new(),
+        bytes,
+        frames: c.frames.len(),
+        bodies: c.bodies,
+        vertices: meshes.vertices,
+        faces: meshes.triangles,
+    })
+}
 
-    // Materials: one, or one per distinct body colour in order of first use.
+/// Materials: one, or one per distinct body colour in order of first use. Returns each
+/// body's material.
+fn push_materials(glb: &mut GlbBuilder, c: &Checked<'_>, settings: &GltfSettings) -> Vec<usize> {
     let mut material_of_body = vec![0usize; c.bodies];
     let mut colors: Vec<[f32; 3]> = Vec::new();
     match c.colors {
@@ -155,8 +208,25 @@ fn write_gltf_to(
             ..Default::default()
         });
     }
+    material_of_body
+}
 
-    // Meshes: one per (cell, material) in order of first use by a body.
+/// The meshes of a file and what they hold.
+struct Meshes {
+    /// The mesh of each (cell, material).
+    mesh_of: HashMap<(usize, usize), json::Index<json::Mesh>>,
+    vertices: usize,
+    triangles: usize,
+}
+
+/// Meshes: one per (cell, material) in order of first use by a body; the geometry once per
+/// cell, packed into shared views.
+fn push_meshes(
+    glb: &mut GlbBuilder,
+    c: &Checked<'_>,
+    settings: &GltfSettings,
+    material_of_body: &[usize],
+) -> Meshes {
     let mut mesh_of: HashMap<(usize, usize), json::Index<json::Mesh>> = HashMap::new();
     let mut order: Vec<(usize, usize)> = Vec::new();
     for (b, &material) in material_of_body.iter().enumerate() {
@@ -166,7 +236,6 @@ fn write_gltf_to(
             order.push(key);
         }
     }
-    // Geometry once per cell, packed into shared views; a mesh per (cell, material).
     let mut cells: Vec<usize> = Vec::new();
     let mut slot_of_cell: HashMap<usize, usize> = HashMap::new();
     for &(cell, _) in &order {
@@ -194,8 +263,23 @@ fn write_gltf_to(
             weights: None,
         });
     }
+    Meshes { mesh_of, vertices, triangles }
+}
 
-    // Animation data: one view per path, each body's keys contiguous.
+/// The animation's keys: the times and one view per path, each body's keys contiguous.
+struct Keys {
+    frames: usize,
+    time_acc: json::Index<json::Accessor>,
+    translations: json::Index<json::buffer::View>,
+    rotations: json::Index<json::buffer::View>,
+    /// Only when some body is hidden at some frame.
+    scales: Option<json::Index<json::buffer::View>>,
+    /// Per body, whether it has a scale channel.
+    hidden: Vec<bool>,
+}
+
+fn push_keys(glb: &mut GlbBuilder, c: &Checked<'_>, settings: &GltfSettings) -> Keys {
+    let nf = c.frames.len();
     let times: Vec<f32> = c.frames.iter().map(|&f| c.time(f) as f32).collect();
     let (tmin, tmax) = (times[0], times[nf - 1]);
     let time_view = glb.view(&f32_bytes(&times), None);
@@ -208,7 +292,7 @@ fn write_gltf_to(
         min: Some(serde_json::json!([tmin])),
         max: Some(serde_json::json!([tmax])),
     });
-    let hidden_bodies: Vec<bool> = (0..c.bodies)
+    let hidden: Vec<bool> = (0..c.bodies)
         .map(|b| {
             settings.hidden_as_scale
                 && c.frames.iter().any(|&f| c.state(f, b).contains(CellState::HIDDEN))
@@ -217,7 +301,7 @@ fn write_gltf_to(
     let mut translations = Vec::with_capacity(c.bodies * nf * 3);
     let mut rotations = Vec::with_capacity(c.bodies * nf * 4);
     let mut scales = Vec::new();
-    for (b, &ever_hidden) in hidden_bodies.iter().enumerate() {
+    for (b, &ever_hidden) in hidden.iter().enumerate() {
         for &f in &c.frames {
             let (t, q) = c.centred_pose(f, b);
             translations.extend_from_slice(&t.to_array());
@@ -228,143 +312,109 @@ fn write_gltf_to(
             }
         }
     }
-    let t_view = glb.view(&f32_bytes(&translations), None);
-    let r_view = glb.view(&f32_bytes(&rotations), None);
-    let s_view = (!scales.is_empty()).then(|| glb.view(&f32_bytes(&scales), None));
+    Keys {
+        frames: nf,
+        time_acc,
+        translations: glb.view(&f32_bytes(&translations), None),
+        rotations: glb.view(&f32_bytes(&rotations), None),
+        scales: (!scales.is_empty()).then(|| glb.view(&f32_bytes(&scales), None)),
+        hidden,
+    }
+}
 
-    let mut animation = json::Animation {
-        extensions: None,
-        extras: None,
-        channels: Vec::new(),
-        name: Some("simulation".into()),
-        samplers: Vec::new(),
-    };
-    let mut children = Vec::with_capacity(c.bodies);
-    let mut hidden_rank = 0usize;
-    let first = c.frames[0];
-    for b in 0..c.bodies {
-        let node = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
-        children.push(node);
-        let (t0, q0) = c.centred_pose(first, b);
-        let hidden0 = hidden_bodies[b] && c.state(first, b).contains(CellState::HIDDEN);
-        let extras = if settings.state_extras {
-            let released = release(&c, b);
-            let value = serde_json::json!({
-                "body": b,
-                "cell": c.cell(b),
-                "released_frame": released.map(|r| r.0),
-                "released_time": released.map(|r| r.1),
-                "attached": flag_runs(&c, b, CellState::ATTACHED),
-                "hidden": flag_runs(&c, b, CellState::HIDDEN),
-            });
-            Some(raw_json(&value)?)
-        } else {
-            None
-        };
-        glb.root.nodes.push(json::Node {
-            mesh: Some(mesh_of[&(c.cell(b), material_of_body[b])]),
-            name: Some(names[b].clone()),
-            translation: Some(t0.to_array()),
-            rotation: Some(json::scene::UnitQuaternion(q0.to_array())),
-            scale: hidden0.then_some([0.0; 3]),
-            extras,
-            ..Default::default()
-        });
-        let mut channel =
-            |glb: &mut GlbBuilder,
-             view: json::Index<json::buffer::View>,
-             offset: usize,
-             kind: json::accessor::Type,
-             path: json::animation::Property,
-             interpolation: json::animation::Interpolation| {
-                let output = glb.accessor(Acc {
-                    view,
-                    offset,
-                    count: nf,
-                    component: json::accessor::ComponentType::F32,
-                    kind,
-                    min: None,
-                    max: None,
-                });
-                let sampler = json::Index::new(animation.samplers.len() as u32);
-                animation.samplers.push(json::animation::Sampler {
-                    extensions: None,
-                    extras: None,
-                    input: time_acc,
-                    interpolation: Valid(interpolation),
-                    output,
-                });
-                animation.channels.push(json::animation::Channel {
-                    sampler,
-                    target: json::animation::Target {
-                        extensions: None,
-                        extras: None,
-                        node,
-                        path: Valid(path),
-                    },
-                    extensions: None,
-                    extras: None,
-                });
-            };
+impl Keys {
+    /// Body `b`'s channels (translation, rotation and, for a body with hidden frames, scale,
+    /// `hidden_rank` being the number of such bodies before it); returns 1 when it has a
+    /// scale channel.
+    fn push_channels(
+        &self,
+        glb: &mut GlbBuilder,
+        animation: &mut json::Animation,
+        node: json::Index<json::Node>,
+        b: usize,
+        hidden_rank: usize,
+    ) -> usize {
         use json::accessor::Type;
         use json::animation::{Interpolation, Property};
-        channel(
-            &mut glb,
-            t_view,
-            b * nf * 12,
-            Type::Vec3,
-            Property::Translation,
-            Interpolation::Linear,
-        );
-        channel(
-            &mut glb,
-            r_view,
-            b * nf * 16,
-            Type::Vec4,
-            Property::Rotation,
-            Interpolation::Linear,
-        );
-        if let (true, Some(view)) = (hidden_bodies[b], s_view) {
-            channel(
-                &mut glb,
+        let nf = self.frames;
+        let mut channel = |view, offset, kind, path, interpolation| {
+            let output = glb.accessor(Acc {
                 view,
-                hidden_rank * nf * 12,
-                Type::Vec3,
-                Property::Scale,
-                Interpolation::Step,
-            );
-            hidden_rank += 1;
-        }
-        if let Some(p) = progress.as_mut()
-            && (b % 256 == 255 || b + 1 == c.bodies)
-        {
-            p(b + 1, c.bodies);
+                offset,
+                count: nf,
+                component: json::accessor::ComponentType::F32,
+                kind,
+                min: None,
+                max: None,
+            });
+            let sampler = json::Index::new(animation.samplers.len() as u32);
+            animation.samplers.push(json::animation::Sampler {
+                extensions: None,
+                extras: None,
+                input: self.time_acc,
+                interpolation: Valid(interpolation),
+                output,
+            });
+            animation.channels.push(json::animation::Channel {
+                sampler,
+                target: json::animation::Target {
+                    extensions: None,
+                    extras: None,
+                    node,
+                    path: Valid(path),
+                },
+                extensions: None,
+                extras: None,
+            });
+        };
+        let (t, r) = (self.translations, self.rotations);
+        channel(t, b * nf * 12, Type::Vec3, Property::Translation, Interpolation::Linear);
+        channel(r, b * nf * 16, Type::Vec4, Property::Rotation, Interpolation::Linear);
+        match (self.hidden[b], self.scales) {
+            (true, Some(view)) => {
+                let offset = hidden_rank * nf * 12;
+                channel(view, offset, Type::Vec3, Property::Scale, Interpolation::Step);
+                1
+            }
+            _ => 0,
         }
     }
-    let parent = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
-    glb.root.nodes.push(json::Node {
-        name: Some("cells".into()),
-        children: Some(children),
+}
+
+/// Body `b`'s node, posed at the first frame, with its state runs as extras.
+fn body_node(
+    c: &Checked<'_>,
+    settings: &GltfSettings,
+    keys: &Keys,
+    b: usize,
+    mesh: json::Index<json::Mesh>,
+    name: String,
+) -> Result<json::Node, ExportError> {
+    let first = c.frames[0];
+    let (t0, q0) = c.centred_pose(first, b);
+    let hidden0 = keys.hidden[b] && c.state(first, b).contains(CellState::HIDDEN);
+    let extras = if settings.state_extras {
+        let released = release(c, b);
+        let value = serde_json::json!({
+            "body": b,
+            "cell": c.cell(b),
+            "released_frame": released.map(|r| r.0),
+            "released_time": released.map(|r| r.1),
+            "attached": flag_runs(c, b, CellState::ATTACHED),
+            "hidden": flag_runs(c, b, CellState::HIDDEN),
+        });
+        Some(raw_json(&value)?)
+    } else {
+        None
+    };
+    Ok(json::Node {
+        mesh: Some(mesh),
+        name: Some(name),
+        translation: Some(t0.to_array()),
+        rotation: Some(json::scene::UnitQuaternion(q0.to_array())),
+        scale: hidden0.then_some([0.0; 3]),
+        extras,
         ..Default::default()
-    });
-    glb.root.animations.push(animation);
-    let frames: Vec<i64> = c.frames.iter().map(|&f| c.number(f)).collect();
-    glb.root.scenes.push(json::Scene {
-        extensions: None,
-        extras: Some(raw_json(&serde_json::json!({ "fps": c.rec.fps, "frames": frames }))?),
-        name: Some("tessera".into()),
-        nodes: vec![parent],
-    });
-    glb.root.scene = Some(json::Index::new(0));
-    let bytes = glb.finish(out, path)?;
-    Ok(ExportSummary {
-        files: Vec::new(),
-        skipped: Vec::new(),
-        bytes,
-        frames: nf,
-        bodies: c.bodies,
-        vertices,
-        faces: triangles,
     })
 }
 

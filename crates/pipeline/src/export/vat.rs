@@ -97,7 +97,7 @@
 //! the decode documented above is exact in it (and is what the tests check), but playback in
 //! each engine still needs checking there, and may need the engine's conversion added.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use exr::prelude::{
     Compression, Encoding, Image, LineOrder, SpecificChannels, Vec2, WritableImage, f16,
@@ -261,20 +261,7 @@ pub fn export_vat(
     dir: &Path,
     mut progress: Progress<'_>,
 ) -> Result<ExportSummary, ExportError> {
-    if settings.max_width == 0 {
-        return Err(ExportError::BadSetting {
-            name: "max_width",
-            value: "0".into(),
-            reason: "must be at least 1 texel",
-        });
-    }
-    if settings.name.is_empty() || settings.name.contains(['/', '\\']) {
-        return Err(ExportError::BadSetting {
-            name: "name",
-            value: settings.name.clone(),
-            reason: "must be a non-empty file name without folders",
-        });
-    }
+    check_settings(settings)?;
     let c = common::check(input, settings.frames)?;
     let fps = c.rec.fps;
     if !(fps.is_finite() && fps > 0.0) {
@@ -292,8 +279,80 @@ pub fn export_vat(
         });
     }
     let total_steps = nf + 4;
+    let pivots = pivot_range(&c);
+    let bounds = labs_bounds(pivots[0], pivots[1], settings.encoding);
+    let (pos, rot) = textures(&c, layout, bounds, settings, &mut progress, total_steps);
 
-    // Pivot positions and bounds.
+    let name = &settings.name;
+    let paths = VatPaths {
+        pos: dir.join(format!("{name}_pos.exr")),
+        rot: dir.join(format!("{name}_rot.exr")),
+        mesh: dir.join(format!("{name}_mesh.glb")),
+        json: dir.join(format!("{name}_data.json")),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| ExportError::io(dir, e))?;
+    let mut summary = ExportSummary { frames: nf, bodies: c.bodies, ..Default::default() };
+    let mut step = nf;
+    for (path, data) in [(&paths.pos, &pos), (&paths.rot, &rot)] {
+        summary.bytes += write_exr(path, layout, data, settings)?;
+        summary.files.push(path.clone());
+        step += 1;
+        if let Some(p) = progress.as_mut() {
+            p(step, total_steps);
+        }
+    }
+
+    let mesh = rest_mesh(&c, layout);
+    summary.vertices = mesh.0.positions.len();
+    summary.faces = mesh.0.indices.len() / 3;
+    summary.bytes += write_rest_mesh(&mesh, name, &paths.mesh)?;
+    summary.files.push(paths.mesh.clone());
+    step += 1;
+    if let Some(p) = progress.as_mut() {
+        p(step, total_steps);
+    }
+
+    let json = data_json(&c, settings, layout, bounds, pivots, &paths);
+    summary.bytes += common::write_file_atomic(&paths.json, |out| {
+        serde_json::to_writer_pretty(&mut *out, &json)
+            .map_err(|source| ExportError::Json { what: "VAT data", source })?;
+        out.write_all(b"\n").map_err(common::io_at(&paths.json))
+    })?;
+    summary.files.push(paths.json);
+    if let Some(p) = progress.as_mut() {
+        p(total_steps, total_steps);
+    }
+    Ok(summary)
+}
+
+fn check_settings(settings: &VatSettings) -> Result<(), ExportError> {
+    if settings.max_width == 0 {
+        return Err(ExportError::BadSetting {
+            name: "max_width",
+            value: "0".into(),
+            reason: "must be at least 1 texel",
+        });
+    }
+    if settings.name.is_empty() || settings.name.contains(['/', '\\']) {
+        return Err(ExportError::BadSetting {
+            name: "name",
+            value: settings.name.clone(),
+            reason: "must be a non-empty file name without folders",
+        });
+    }
+    Ok(())
+}
+
+/// The files of a VAT export.
+struct VatPaths {
+    pos: PathBuf,
+    rot: PathBuf,
+    mesh: PathBuf,
+    json: PathBuf,
+}
+
+/// The lowest and highest pivot positions over the exported frames.
+fn pivot_range(c: &Checked<'_>) -> [Vec3; 2] {
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
     for &f in &c.frames {
@@ -303,11 +362,21 @@ pub fn export_vat(
             hi = hi.max(p);
         }
     }
-    let bounds = labs_bounds(lo, hi, settings.encoding);
+    [lo, hi]
+}
+
+/// The position and rotation textures (RGBA, rows from the top). Progress counts frames.
+fn textures(
+    c: &Checked<'_>,
+    layout: Layout,
+    bounds: LabsBounds,
+    settings: &VatSettings,
+    progress: &mut Progress<'_>,
+    total_steps: usize,
+) -> (Vec<f32>, Vec<f32>) {
     let bmin = Vec3::from_array(bounds.min);
     let size = (Vec3::from_array(bounds.max) - bmin).max(Vec3::splat(f32::MIN_POSITIVE));
-
-    let n = texels as usize * 4;
+    let n = layout.width * layout.height * 4;
     let mut pos = vec![0f32; n];
     let mut rot = vec![0f32; n];
     for (k, &f) in c.frames.iter().enumerate() {
@@ -332,28 +401,12 @@ pub fn export_vat(
             p(k + 1, total_steps);
         }
     }
+    (pos, rot)
+}
 
-    let name = &settings.name;
-    let pos_path = dir.join(format!("{name}_pos.exr"));
-    let rot_path = dir.join(format!("{name}_rot.exr"));
-    let mesh_path = dir.join(format!("{name}_mesh.glb"));
-    let json_path = dir.join(format!("{name}_data.json"));
-    std::fs::create_dir_all(dir).map_err(|e| ExportError::io(dir, e))?;
-    let mut summary = ExportSummary { frames: nf, bodies: c.bodies, ..Default::default() };
-    let mut step = nf;
-    for (path, data) in [(&pos_path, &pos), (&rot_path, &rot)] {
-        summary.bytes += write_exr(path, layout, data, settings)?;
-        summary.files.push(path.clone());
-        step += 1;
-        if let Some(p) = progress.as_mut() {
-            p(step, total_steps);
-        }
-    }
-
-    let mesh = rest_mesh(&c, layout);
-    summary.vertices = mesh.0.positions.len();
-    summary.faces = mesh.0.indices.len() / 3;
-    summary.bytes += common::write_file_atomic(&mesh_path, |out| {
+/// Writes the rest mesh as a GLB at `path`; returns its size.
+fn write_rest_mesh(mesh: &RestMesh, name: &str, path: &Path) -> Result<u64, ExportError> {
+    common::write_file_atomic(path, |out| {
         let mut glb = GlbBuilder::new();
         let sets: Vec<&[[f32; 2]]> = vec![&mesh.0.uvs, &mesh.1, &mesh.2, &mesh.3];
         let acc = glb.pack_meshes(&[(&mesh.0, sets)]).remove(0);
@@ -375,23 +428,31 @@ pub fn export_vat(
         glb.root.scenes.push(gltf::json::Scene {
             extensions: None,
             extras: None,
-            name: Some(name.clone()),
+            name: Some(name.to_string()),
             nodes: vec![gltf::json::Index::new(0)],
         });
         glb.root.scene = Some(gltf::json::Index::new(0));
-        glb.finish(out, &mesh_path)?;
+        glb.finish(out, path)?;
         Ok(())
-    })?;
-    summary.files.push(mesh_path.clone());
-    step += 1;
-    if let Some(p) = progress.as_mut() {
-        p(step, total_steps);
-    }
+    })
+}
 
+/// The `_data.json` file: the Labs importer's entry, then tessera's description.
+fn data_json(
+    c: &Checked<'_>,
+    settings: &VatSettings,
+    layout: Layout,
+    bounds: LabsBounds,
+    [lo, hi]: [Vec3; 2],
+    paths: &VatPaths,
+) -> serde_json::Value {
+    let name = &settings.name;
+    let (nf, fps) = (c.frames.len(), c.rec.fps);
     let file =
         |p: &Path| p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let (pos_path, rot_path, mesh_path) = (&paths.pos, &paths.rot, &paths.mesh);
     let frames: Vec<i64> = c.frames.iter().map(|&f| c.number(f)).collect();
-    let json = serde_json::json!([
+    serde_json::json!([
         {
             "Name": name,
             "Frame Count": nf,
@@ -412,9 +473,9 @@ pub fn export_vat(
             "rows_per_frame": layout.rows_per_frame,
             "encoding": match settings.encoding { VatEncoding::Hdr => "hdr", VatEncoding::Normalized => "normalized" },
             "precision": match settings.precision { VatPrecision::F32 => "f32", VatPrecision::F16 => "f16" },
-            "position_texture": file(&pos_path),
-            "rotation_texture": file(&rot_path),
-            "mesh": file(&mesh_path),
+            "position_texture": file(pos_path),
+            "rotation_texture": file(rot_path),
+            "mesh": file(mesh_path),
             "bounds_min": lo.to_array(),
             "bounds_max": hi.to_array(),
             "bounds_min_encoded": bounds.min,
@@ -432,17 +493,7 @@ pub fn export_vat(
                 "rows": "frame k (0-based) of body b: row k * rows_per_frame + b / width, column b % width; row 0 is the top"
             }
         }}
-    ]);
-    summary.bytes += common::write_file_atomic(&json_path, |out| {
-        serde_json::to_writer_pretty(&mut *out, &json)
-            .map_err(|source| ExportError::Json { what: "VAT data", source })?;
-        out.write_all(b"\n").map_err(common::io_at(&json_path))
-    })?;
-    summary.files.push(json_path);
-    if let Some(p) = progress.as_mut() {
-        p(total_steps, total_steps);
-    }
-    Ok(summary)
+    ])
 }
 
 /// Writes one RGBA texture (through a temporary file renamed into place); returns its size.

@@ -1,0 +1,198 @@
+//! The per-frame CVT stage (with the capture it needs): each frame's clipped CVT, cached as
+//! the frame's observations (CVT sites with depth, surface points), and the template frame's
+//! tessellation. Frames run in parallel, a batch of one frame per thread at a time; each
+//! frame is stored as it finishes, so that a stopped run resumes after the last one.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use tessera_capture::CaptureSettings;
+use tessera_core::Tessellation;
+use tessera_cvt::{CloudShapeSettings, CvtSettings, Shape, check_cells_for_cloud, tessellate};
+use tessera_io::PlyFormat;
+use tessera_track::{Observations, ObserveSettings, observe};
+
+use super::capture::{Input, frame_cloud};
+use super::{Found, Run, cancelled};
+use crate::PipelineError;
+use crate::run::{Stage, StageReport, StageStatus};
+use crate::scene::Scene;
+
+/// Runs the capture and CVT stages over the frames this run needs (its chunk, or every frame
+/// when a later stage needs them all) and reports both.
+///
+/// # Errors
+/// A frame to compute under `--only` a later stage, a failing capture or CVT, a cache that
+/// cannot be written, or a stop asked by the progress callback.
+pub(crate) fn run(run: &mut Run<'_, '_>) -> Result<(), PipelineError> {
+    let t = Instant::now();
+    let frames = frames_needed(run);
+    let template_frame = run.shot.template_frame;
+    let (mut todo, mut corrupt) = (Vec::new(), 0);
+    for &f in &frames {
+        let entry = run.keys.frame(f, template_frame);
+        match run.find(entry, |b| decode_entry(f == template_frame, b)) {
+            Found::Hit(()) => {}
+            Found::Corrupt => {
+                corrupt += 1;
+                todo.push(f);
+            }
+            Found::Miss => todo.push(f),
+        }
+    }
+    let cached = frames.len() - todo.len();
+    if !todo.is_empty() {
+        run.require(Stage::Cvt)?;
+    }
+    let capture_seconds = compute_frames(run, &todo, cached, frames.len())?;
+    let computed = todo.len();
+    let not_captured = frames.len() - computed;
+    run.finish(StageReport {
+        stage: Stage::Capture,
+        status: StageStatus::of(computed, not_captured),
+        computed,
+        cached: not_captured,
+        corrupt: 0,
+        seconds: capture_seconds,
+        detail: format!(
+            "{computed} frames captured, {not_captured} not needed (their CVT is cached)"
+        ),
+    });
+    run.finish(StageReport {
+        stage: Stage::Cvt,
+        status: StageStatus::of(computed, cached),
+        computed,
+        cached,
+        corrupt,
+        seconds: (t.elapsed().as_secs_f64() - capture_seconds).max(0.0),
+        detail: format!(
+            "{} cells per frame, {computed} frames computed, {cached} cached",
+            run.scene.cvt.cells
+        ),
+    });
+    Ok(())
+}
+
+/// The frames whose CVT this run looks up: the chunk when the CVT stage runs, every frame
+/// when only later stages run and need them all, none otherwise.
+fn frames_needed(run: &Run<'_, '_>) -> Vec<i64> {
+    let shot = &run.shot;
+    let cvt_wanted = run.options.only.is_none_or(|o| o <= Stage::Cvt);
+    if cvt_wanted {
+        shot.chunk.clone()
+    } else if shot.whole {
+        shot.frames.clone()
+    } else {
+        Vec::new()
+    }
+}
+
+/// Captures and tessellates the frames of `todo`, storing each; returns the seconds spent
+/// capturing.
+fn compute_frames(
+    run: &mut Run<'_, '_>,
+    todo: &[i64],
+    cached: usize,
+    total: usize,
+) -> Result<f64, PipelineError> {
+    let (scene, template_frame) = (run.scene, run.shot.template_frame);
+    let observe_settings = scene.observe_settings();
+    let total = total as u64;
+    let mut done = cached as u64;
+    let mut capture_seconds = 0.0;
+    let threads = rayon::current_num_threads().max(1);
+    for batch in todo.chunks(threads) {
+        let source = run.capture.input()?;
+        let capture = &run.capture.settings;
+        let results: Vec<Result<FrameWork, PipelineError>> = batch
+            .par_iter()
+            .map(|&f| frame_work(scene, source, capture, f, f == template_frame, &observe_settings))
+            .collect();
+        for (&f, result) in batch.iter().zip(results) {
+            let work = result?;
+            capture_seconds += work.capture_seconds;
+            run.store(run.keys.frame(f, template_frame), &work.payload)?;
+            if let Some(w) = work.warning {
+                run.report.warnings.push(w);
+            }
+            done += 1;
+            let msg = format!("frame {f}: {} cells", work.cells);
+            // Both events go out before a stop is honoured.
+            if run.emit(Stage::Capture, done, total, format!("frame {f}")).is_break()
+                | run.emit(Stage::Cvt, done, total, msg).is_break()
+            {
+                return Err(cancelled(Stage::Cvt, done, total));
+            }
+        }
+    }
+    Ok(capture_seconds)
+}
+
+/// One frame's cache payload and what the report says of it.
+struct FrameWork {
+    payload: Vec<u8>,
+    cells: usize,
+    capture_seconds: f64,
+    warning: Option<String>,
+}
+
+/// Captures frame `f`, tessellates it and encodes what tracking needs.
+fn frame_work(
+    scene: &Scene,
+    input: &Input,
+    capture: &CaptureSettings,
+    f: i64,
+    template: bool,
+    observe_settings: &ObserveSettings,
+) -> Result<FrameWork, PipelineError> {
+    let t0 = Instant::now();
+    let cloud = frame_cloud(input, capture, f)?;
+    let capture_seconds = t0.elapsed().as_secs_f64();
+    let settings = scene.cvt_settings(f, template);
+    if template {
+        let tess = frame_tessellation(&cloud, &settings)
+            .map_err(|e| PipelineError::Cvt { frame: f, source: e })?;
+        let ply =
+            tessera_io::tessellation::tessellation_to_ply(&tess, PlyFormat::BinaryLittleEndian)?;
+        let payload = tessera_io::ply::ply_to_bytes(&ply, "template")?;
+        return Ok(FrameWork { payload, cells: tess.len(), capture_seconds, warning: None });
+    }
+    let (cells, warning) = match frame_tessellation(&cloud, &settings) {
+        Ok(t) => (Some(t), None),
+        // A frame whose surface cannot be rebuilt keeps its surface points, as `tessera track`.
+        Err(e) => (
+            None,
+            Some(format!("frame {f}: no tessellation ({e}); fitting its surface points only")),
+        ),
+    };
+    let obs = observe(cells.as_ref(), &cloud, f, observe_settings)?;
+    Ok(FrameWork {
+        payload: obs.to_bytes(),
+        cells: cells.as_ref().map_or(0, Tessellation::len),
+        capture_seconds,
+        warning,
+    })
+}
+
+fn frame_tessellation(
+    cloud: &tessera_core::PointCloud,
+    settings: &CvtSettings,
+) -> Result<Tessellation, tessera_cvt::CvtError> {
+    check_cells_for_cloud(cloud, settings.cells)?;
+    let (shape, _) = Shape::from_cloud(cloud, &CloudShapeSettings::default())?;
+    Ok(tessellate(&shape, settings)?.tessellation)
+}
+
+/// Whether a cached frame decodes (its payload is not kept: tracking reads it again).
+fn decode_entry(template: bool, bytes: &[u8]) -> Option<()> {
+    if template {
+        decode_template(bytes).map(|_| ())
+    } else {
+        Observations::from_bytes(bytes).ok().map(|_| ())
+    }
+}
+
+/// The template frame's tessellation from its cache payload.
+pub(crate) fn decode_template(bytes: &[u8]) -> Option<Tessellation> {
+    tessera_io::read_tessellation_from_bytes(bytes, "template cache").ok()
+}

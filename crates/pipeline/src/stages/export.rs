@@ -1,0 +1,244 @@
+//! The export stage: every output the scene asks for, cached as a manifest of the files
+//! written (`SIZE CHECKSUM PATH` per line). The stage counts as cached only while every file
+//! of the manifest is still there with the same bytes.
+
+use std::path::{Path, PathBuf};
+
+use tessera_core::{SimRecording, Tessellation};
+use tessera_io::{PlyFormat, TrackRecord};
+
+use super::{Computed, Entry, Found, Run};
+use crate::PipelineError;
+use crate::cache::{Lookup, write_atomic};
+use crate::export::{self, ExportInput, ExportSummary, FrameRange};
+use crate::hash::fnv1a64;
+use crate::run::Stage;
+use crate::scene::{MeshesOutput, OutputsSection};
+
+/// Runs (or confirms from the manifest) the export stage; the files go to the report.
+///
+/// # Errors
+/// A failing export, an output folder or cache that cannot be written, or a stop asked by
+/// the progress callback.
+pub(crate) fn run(
+    run: &mut Run<'_, '_>,
+    template: &Tessellation,
+    record: &TrackRecord,
+    recording: &SimRecording,
+) -> Result<(), PipelineError> {
+    let entry = Entry { folder: "export", key: run.keys.export };
+    let skip_existing = run.options.skip_existing;
+    let out_dir = run.shot.out_dir.clone();
+    let files = run.cached(
+        Stage::Export,
+        entry,
+        // A manifest whose files changed is a miss, not a corrupt entry; with
+        // `skip_existing` every per-frame file is looked at again.
+        |lookup| match lookup {
+            Lookup::Hit(bytes) if !skip_existing => {
+                manifest_holds(&bytes).map_or(Found::Miss, Found::Hit)
+            }
+            _ => Found::Miss,
+        },
+        |files| (files.len(), format!("{} files in {} unchanged", files.len(), out_dir.display())),
+        |run| {
+            let files = export_all(run, template, record, recording)?;
+            let manifest = manifest_of(&files)?;
+            Ok(Computed {
+                payload: manifest.into_bytes(),
+                computed: files.len(),
+                resumed: 0,
+                corrupt: 0,
+                detail: format!("{} files in {}", files.len(), out_dir.display()),
+                value: files,
+            })
+        },
+    )?;
+    run.report.outputs = files;
+    Ok(())
+}
+
+/// One output of the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Job {
+    Gltf,
+    Usd,
+    Vat,
+    Meshes,
+    Points,
+}
+
+impl Job {
+    fn name(self) -> &'static str {
+        match self {
+            Job::Gltf => "gltf",
+            Job::Usd => "usd",
+            Job::Vat => "vat",
+            Job::Meshes => "meshes",
+            Job::Points => "points",
+        }
+    }
+
+    /// The outputs `o` asks for; the single-file ones only when the run covers every frame.
+    fn of(o: &OutputsSection, whole_files: bool) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for (wanted, job) in [(o.gltf, Job::Gltf), (o.usd, Job::Usd), (o.vat, Job::Vat)] {
+            if wanted && whole_files {
+                jobs.push(job);
+            }
+        }
+        if o.meshes != MeshesOutput::None {
+            jobs.push(Job::Meshes);
+        }
+        if o.points {
+            jobs.push(Job::Points);
+        }
+        jobs
+    }
+}
+
+/// The output frames: the `--frames` chunk of an `--only export` run, else all.
+fn output_range(run: &Run<'_, '_>) -> FrameRange {
+    match (&run.options.frames, run.shot.export_chunk) {
+        (Some(list), true) if !list.is_empty() => {
+            let (lo, hi) = (list.iter().min(), list.iter().max());
+            FrameRange { first: lo.copied(), last: hi.copied() }
+        }
+        _ => FrameRange::ALL,
+    }
+}
+
+/// Writes every output the scene asks for; returns the files.
+fn export_all(
+    run: &mut Run<'_, '_>,
+    tess: &Tessellation,
+    tracks: &TrackRecord,
+    rec: &SimRecording,
+) -> Result<Vec<PathBuf>, PipelineError> {
+    let out = run.shot.out_dir.clone();
+    let range = output_range(run);
+    let whole_files = range == FrameRange::ALL;
+    let input = ExportInput::new(tess, rec);
+    std::fs::create_dir_all(&out).map_err(|e| PipelineError::io(&out, e))?;
+    let jobs = Job::of(&run.scene.outputs, whole_files);
+    let total = jobs.len() as u64;
+    let mut files = Vec::new();
+    for (i, &job) in jobs.iter().enumerate() {
+        let summary =
+            write_job(job, &input, &run.scene.outputs, &out, range, run.options.skip_existing)?;
+        files.extend(summary.files);
+        files.extend(summary.skipped);
+        run.step(Stage::Export, i as u64 + 1, total, format!("{} written", job.name()))?;
+    }
+    if whole_files {
+        files.extend(write_kinematics(tess, tracks, &out, &run.scene.outputs.name)?);
+    }
+    Ok(files)
+}
+
+/// Writes one output into `out`.
+fn write_job(
+    job: Job,
+    input: &ExportInput<'_>,
+    o: &OutputsSection,
+    out: &Path,
+    range: FrameRange,
+    skip_existing: bool,
+) -> Result<ExportSummary, PipelineError> {
+    let name = &o.name;
+    Ok(match job {
+        Job::Gltf => export::export_gltf(
+            input,
+            &export::GltfSettings { frames: range, ..Default::default() },
+            &out.join(format!("{name}.glb")),
+            None,
+        )?,
+        Job::Usd => export::export_usd(
+            input,
+            &export::UsdSettings { frames: range, ..Default::default() },
+            &out.join(format!("{name}.usda")),
+            None,
+        )?,
+        Job::Vat => export::export_vat(
+            input,
+            &export::VatSettings { frames: range, name: name.clone(), ..Default::default() },
+            &out.join("vat"),
+            None,
+        )?,
+        Job::Meshes => export::export_mesh_sequence(
+            input,
+            &export::MeshSequenceSettings {
+                frames: range,
+                pattern: format!("{name}.####"),
+                format: if o.meshes == MeshesOutput::Obj {
+                    export::MeshFormat::Obj
+                } else {
+                    export::MeshFormat::Ply
+                },
+                skip_existing,
+                ..Default::default()
+            },
+            &out.join("meshes"),
+            None,
+        )?,
+        Job::Points => export::export_points(
+            input,
+            &export::PointsSettings {
+                frames: range,
+                pattern: format!("{name}.####"),
+                skip_existing,
+            },
+            &out.join("points"),
+            None,
+        )?,
+    })
+}
+
+/// The tracked performance and its template beside the shot, as `tessera track` writes
+/// them, so that `tessera view OUTPUT_DIR` and other tools can open the kinematics.
+fn write_kinematics(
+    tess: &Tessellation,
+    tracks: &TrackRecord,
+    out: &Path,
+    name: &str,
+) -> Result<[PathBuf; 2], PipelineError> {
+    let tracks_path = out.join(format!("{name}.tracks"));
+    write_atomic(&tracks_path, &tessera_io::tracks_to_bytes(tracks)?)?;
+    let template_path = out.join(format!("{name}.template.ply"));
+    let ply = tessera_io::tessellation::tessellation_to_ply(tess, PlyFormat::BinaryLittleEndian)?;
+    let bytes = tessera_io::ply::ply_to_bytes(&ply, &template_path.display().to_string())?;
+    write_atomic(&template_path, &bytes)?;
+    Ok([tracks_path, template_path])
+}
+
+/// The export manifest: one line per file, `SIZE CHECKSUM PATH`.
+fn manifest_of(files: &[PathBuf]) -> Result<String, PipelineError> {
+    let mut text = String::new();
+    for f in files {
+        let bytes = std::fs::read(f).map_err(|e| PipelineError::io(f, e))?;
+        text.push_str(&format!("{} {:016x} {}\n", bytes.len(), fnv1a64(&bytes), f.display()));
+    }
+    Ok(text)
+}
+
+/// The files of a manifest when every one of them is still there with the same bytes.
+fn manifest_holds(bytes: &[u8]) -> Option<Vec<PathBuf>> {
+    let text = std::str::from_utf8(bytes).ok()?;
+    let mut files = Vec::new();
+    for line in text.lines() {
+        let mut parts = line.splitn(3, ' ');
+        let size: u64 = parts.next()?.parse().ok()?;
+        let sum = u64::from_str_radix(parts.next()?, 16).ok()?;
+        let path = PathBuf::from(parts.next()?);
+        let meta = std::fs::metadata(&path).ok()?;
+        if meta.len() != size {
+            return None;
+        }
+        let content = std::fs::read(&path).ok()?;
+        if fnv1a64(&content) != sum {
+            return None;
+        }
+        files.push(path);
+    }
+    Some(files)
+}
