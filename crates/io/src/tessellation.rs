@@ -31,8 +31,7 @@ use crate::ply::{
     ScalarType, locate,
 };
 
-/// Name of the PLY element that holds per-cell data.
-pub const CELL_ELEMENT: &str = "cell";
+pub use crate::ply::CELL_ELEMENT;
 
 const COMMENT: &str = "tessera tessellation 1";
 

@@ -18,7 +18,10 @@ use tessera_core::Aabb;
 
 use crate::SurfaceError;
 use crate::knn::{PointGrid, estimate_spacing};
-use crate::poisson::MAX_POINTS;
+
+/// Most points accepted, here and by the reconstruction that builds on these normals: point
+/// indices are 32-bit.
+pub(crate) const MAX_POINTS: usize = u32::MAX as usize;
 
 /// Neighbours per point in the orientation graph (at most; fewer when `neighbours` is less).
 const GRAPH_NEIGHBOURS: usize = 10;

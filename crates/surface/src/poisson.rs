@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use tessera_core::{Aabb, PointCloud, TriMesh};
 
 use crate::knn::estimate_spacing;
-use crate::normals::{NormalSettings, estimate_normals, symmetric_eigen};
+use crate::normals::{MAX_POINTS, NormalSettings, estimate_normals, symmetric_eigen};
 use crate::solver::{Level, Multigrid, Screening, corner_offsets, min_planes, solve, trilinear};
 use crate::{Grid, SurfaceError, marching_tetrahedra};
 
@@ -149,9 +149,6 @@ impl Reconstruction {
 
 /// Fewest points accepted.
 const MIN_POINTS: usize = 10;
-
-/// Most points accepted: indices are 32-bit.
-pub(crate) const MAX_POINTS: usize = u32::MAX as usize;
 
 /// Reconstructs a closed surface from a point cloud by screened Poisson reconstruction.
 /// Clouds without normals get normals estimated ([`estimate_normals`]) and a warning; normals

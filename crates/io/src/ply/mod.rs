@@ -22,8 +22,8 @@ use glam::Vec3;
 use tessera_core::{PointCloud, TriMesh};
 
 pub use types::{
-    PlyColumn, PlyData, PlyElement, PlyElementDef, PlyFile, PlyFormat, PlyHeader, PlyList,
-    PlyProperty, PlyPropertyDef, PropertyKind, ScalarType,
+    CELL_ELEMENT, PlyColumn, PlyData, PlyElement, PlyElementDef, PlyFile, PlyFormat, PlyHeader,
+    PlyList, PlyProperty, PlyPropertyDef, PropertyKind, ScalarType,
 };
 
 pub(crate) use read::locate;

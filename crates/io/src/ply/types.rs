@@ -2,6 +2,11 @@
 
 use std::ops::Range;
 
+/// Name of the PLY element that holds per-cell data in a tessellation file (see
+/// [`crate::tessellation`] for the layout). It lives here, with the header that looks for it,
+/// so that the PLY module does not depend on the tessellation module that builds on it.
+pub const CELL_ELEMENT: &str = "cell";
+
 /// How the data part of a PLY file is encoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PlyFormat {
@@ -180,7 +185,7 @@ impl PlyHeader {
     /// Whether this is a tessellation written by [`crate::write_tessellation`]: it has a
     /// `cell` element besides `vertex` and `face`.
     pub fn is_tessellation(&self) -> bool {
-        self.element(crate::tessellation::CELL_ELEMENT).is_some()
+        self.element(CELL_ELEMENT).is_some()
             && self.element("vertex").is_some()
             && self.element("face").is_some()
     }
