@@ -44,6 +44,8 @@ fi
 
 say "cargo fmt --check"
 cargo fmt --all -- --check
+# embed/ is its own workspace (an embedder of the facade), so --all does not reach it.
+cargo fmt --manifest-path embed/Cargo.toml -- --check
 
 say "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings
@@ -52,5 +54,9 @@ say "cargo test (ci profile, with benchmark smoke runs)"
 export TESSERA_BENCH_SMOKE=1
 cargo test --workspace --profile ci --all-targets --no-fail-fast
 cargo test --workspace --profile ci --doc
+
+say "embed: the facade from outside the workspace"
+# The workspace's target folder and the root lock's versions: only the small crate compiles.
+CARGO_TARGET_DIR="$PWD/target" cargo run --profile ci --locked --manifest-path embed/Cargo.toml
 
 say "all checks passed"
