@@ -54,11 +54,7 @@ const PRINT_MACROS: &[&str] = &["println", "eprintln", "print", "eprint", "dbg"]
 
 /// Module cycles known and being fixed elsewhere: (crate folder, the modules tied in the cycle,
 /// sorted). Each must still be there (the test says so when one is gone, so the entry goes).
-const KNOWN_CYCLES: &[(&str, &[&str])] = &[
-    // cvt: `device` holds the GPU evaluator and takes `CvtSettings` from `tessellate`, which
-    // picks the device; fixed on branch stages.
-    ("cvt", &["device", "gpu", "tessellate"]),
-];
+const KNOWN_CYCLES: &[(&str, &[&str])] = &[];
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))

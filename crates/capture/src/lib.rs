@@ -48,6 +48,7 @@ pub mod gltf;
 pub mod sampler;
 pub mod settings;
 pub mod source;
+pub mod spec;
 pub mod studio;
 pub mod truth;
 
@@ -57,7 +58,8 @@ pub use error::CaptureError;
 pub use gltf::GltfSource;
 pub use sampler::{FrameSample, SurfaceSampler, fixed_hole_centers, sample_frame};
 pub use settings::CaptureSettings;
-pub use source::{AnimatedSource, SourceSpec, open_source, rotation_of, surface_point_poses};
+pub use source::{AnimatedSource, rotation_of, surface_point_poses};
+pub use spec::{SourceSpec, open_source};
 pub use studio::{Capture, FrameCapture, capture, capture_frame, cell_tracks, ground_truth};
 pub use tessera_core::{AnimatedMesh, CellTracks, SurfacePoint};
 pub use truth::{

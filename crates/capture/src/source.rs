@@ -1,20 +1,15 @@
 //! Animated sources: anything with a closed surface of fixed topology that moves over time.
 //!
 //! [`AnimatedSource`] is the one interface the studio samples; the procedural actor and glTF
-//! clips implement it. [`SourceSpec`] parses the command-line spelling of a source
-//! (`builtin:runner`, `FILE.glb`, `FILE.glb#clip`, `FILE.glb#2`) and [`open_source`] builds it.
-
-use std::fmt;
-use std::path::PathBuf;
+//! clips implement it; [`crate::spec`] names and opens them.
 
 use glam::{Mat3, Mat4, Quat, Vec3};
 use rayon::prelude::*;
 use tessera_core::{RigidPose, TriMesh};
 
 use crate::actor::ProceduralActor;
-use crate::gltf::GltfSource;
 use crate::truth::SurfaceLocator;
-use crate::{CaptureError, CaptureSettings, Motion};
+use crate::{CaptureError, Motion};
 
 /// A moving closed surface with a fixed topology, and the motion of the space around it.
 ///
@@ -235,114 +230,9 @@ pub fn rotation_of(m: Mat3) -> Quat {
     if q.is_finite() { q } else { Quat::IDENTITY }
 }
 
-/// Where a source comes from, as written on a command line.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum SourceSpec {
-    /// A built-in procedural motion: `builtin:runner`, `builtin:jumper`, `builtin:rest`.
-    Builtin(Motion),
-    /// A glTF file (`.glb` / `.gltf`) and, optionally, a clip name or index after `#`. Without
-    /// a clip, the first one (or the static pose when there is none).
-    Gltf {
-        /// The file.
-        path: PathBuf,
-        /// The clip, by name or index, as written after `#`.
-        clip: Option<String>,
-    },
-}
-
-impl SourceSpec {
-    /// Parses `builtin:NAME`, `FILE.glb`, `FILE.glb#clip` or `FILE.glb#index`.
-    pub fn parse(spec: &str) -> Result<SourceSpec, CaptureError> {
-        let spec_trim = spec.trim();
-        if spec_trim.is_empty() {
-            return Err(CaptureError::BadSourceSpec {
-                spec: spec.to_string(),
-                reason: "it is empty; use builtin:runner or a .glb file".into(),
-            });
-        }
-        if let Some(name) = spec_trim.strip_prefix("builtin:") {
-            return Motion::from_name(name).map(SourceSpec::Builtin).ok_or_else(|| {
-                CaptureError::UnknownBuiltin {
-                    name: name.to_string(),
-                    known: Motion::ALL.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "),
-                }
-            });
-        }
-        // The clip follows the last '#', unless what follows looks like a path.
-        let (file, clip) = match spec_trim.rsplit_once('#') {
-            Some((file, clip)) if !clip.contains(['/', '\\']) => (file, Some(clip)),
-            _ => (spec_trim, None),
-        };
-        let lower = file.to_ascii_lowercase();
-        if !(lower.ends_with(".glb") || lower.ends_with(".gltf")) {
-            return Err(CaptureError::BadSourceSpec {
-                spec: spec.to_string(),
-                reason: "expected builtin:NAME, FILE.glb or FILE.gltf (optionally #clip)".into(),
-            });
-        }
-        if clip.is_some_and(str::is_empty) {
-            return Err(CaptureError::BadSourceSpec {
-                spec: spec.to_string(),
-                reason: "nothing after '#': name a clip or give its index".into(),
-            });
-        }
-        Ok(SourceSpec::Gltf { path: PathBuf::from(file), clip: clip.map(str::to_string) })
-    }
-}
-
-impl fmt::Display for SourceSpec {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SourceSpec::Builtin(m) => write!(f, "builtin:{}", m.name()),
-            SourceSpec::Gltf { path, clip: None } => write!(f, "{}", path.display()),
-            SourceSpec::Gltf { path, clip: Some(c) } => write!(f, "{}#{c}", path.display()),
-        }
-    }
-}
-
-/// Builds the source a specification names: built-in actors from `settings.actor`, glTF
-/// files read through `tessera-io` (looping as `settings.loop_clips` says).
-pub fn open_source(
-    spec: &SourceSpec,
-    settings: &CaptureSettings,
-) -> Result<Box<dyn AnimatedSource>, CaptureError> {
-    match spec {
-        SourceSpec::Builtin(motion) => {
-            Ok(Box::new(ProceduralActor::new(*motion, &settings.actor)?))
-        }
-        SourceSpec::Gltf { path, clip } => {
-            Ok(Box::new(GltfSource::open(path, clip.as_deref(), settings.loop_clips)?))
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn specs_parse_and_print_back() {
-        assert_eq!(SourceSpec::parse("builtin:runner").unwrap(), SourceSpec::Builtin(Motion::Run));
-        assert_eq!(SourceSpec::parse("builtin:jumper").unwrap(), SourceSpec::Builtin(Motion::Jump));
-        let s = SourceSpec::parse("dir/CesiumMan.glb#Walk").unwrap();
-        assert_eq!(
-            s,
-            SourceSpec::Gltf { path: "dir/CesiumMan.glb".into(), clip: Some("Walk".into()) }
-        );
-        assert_eq!(s.to_string(), "dir/CesiumMan.glb#Walk");
-        let s = SourceSpec::parse("a#b/c.GLB").unwrap();
-        assert_eq!(s, SourceSpec::Gltf { path: "a#b/c.GLB".into(), clip: None });
-        assert!(matches!(
-            SourceSpec::parse("builtin:dancer"),
-            Err(CaptureError::UnknownBuiltin { name, known }) if name == "dancer" && known.contains("runner")
-        ));
-        for bad in ["", "  ", "mesh.obj", "x.glb#"] {
-            assert!(
-                matches!(SourceSpec::parse(bad), Err(CaptureError::BadSourceSpec { .. })),
-                "{bad}"
-            );
-        }
-    }
 
     #[test]
     fn polar_decomposition_recovers_the_rotation() {

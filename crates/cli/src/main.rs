@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod commands;
+mod context;
 mod progress;
 
 /// mimalloc instead of the system allocator: rapier allocates per contact pair and step, and

@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::commands::Context;
+use crate::context::Context;
 
 /// A progress bar with a label, a count, a rate and an ETA, drawn on stderr.
 pub struct Progress {

@@ -36,7 +36,7 @@ use tessera_sim::SimWorld;
 use tessera_sim::bench::StepStats;
 
 use crate::EffectError;
-use crate::morph::ShapeSchedule;
+use crate::shapes::ShapeSchedule;
 
 /// What an effect sees besides the world: the template, the clock and the releases so far.
 #[derive(Debug, Clone, Copy)]

@@ -75,6 +75,7 @@ pub mod persistence;
 pub mod reassemble;
 pub mod rupture;
 pub mod select;
+pub mod shapes;
 pub mod shot;
 pub mod spec;
 

@@ -45,6 +45,7 @@ pub mod cache;
 mod error;
 pub mod export;
 pub mod hash;
+mod report;
 pub mod run;
 pub mod scene;
 mod stages;

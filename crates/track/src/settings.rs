@@ -83,14 +83,14 @@ impl TemplateSettings {
     pub fn validate(&self) -> Result<(), TrackError> {
         if self.patches == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "template.patches",
+                name: "patches",
                 value: "0".into(),
                 reason: "at least one patch is needed",
             });
         }
         if self.surface_points == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "template.surface_points",
+                name: "surface_points",
                 value: "0".into(),
                 reason: "at least one surface point is needed",
             });
@@ -328,56 +328,56 @@ impl TrackSettings {
     pub fn validate(&self) -> Result<(), TrackError> {
         if self.em_iterations == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "track.em_iterations",
+                name: "em_iterations",
                 value: "0".into(),
                 reason: "at least one iteration is needed",
             });
         }
         if self.window == 0 {
             return Err(TrackError::InvalidSetting {
-                name: "track.window",
+                name: "window",
                 value: "0".into(),
                 reason: "the window holds at least one frame",
             });
         }
         let positive = "must be a positive number";
         let non_negative = "must be a number >= 0";
-        check("track.convergence", self.convergence, 0.0, false, non_negative)?;
-        check("track.sigma_initial", self.sigma_initial, 0.0, true, positive)?;
-        check("track.sigma_first", self.sigma_first, 0.0, true, positive)?;
-        check("track.surface_sigma_min", self.surface_sigma_min, 0.0, true, positive)?;
-        check("track.tangent_sigma", self.tangent_sigma, 0.0, true, positive)?;
-        check("track.inner_sigma_min", self.inner_sigma_min, 0.0, true, positive)?;
-        check("track.depth_tolerance", self.depth_tolerance, 0.0, false, non_negative)?;
-        check("track.outlier_sigmas", self.outlier_sigmas, 0.0, true, positive)?;
-        check("track.search_radius_max", self.search_radius_max, 0.0, true, positive)?;
-        check("track.surface_weight", self.surface_weight, 0.0, false, non_negative)?;
-        check("track.inner_weight", self.inner_weight, 0.0, false, non_negative)?;
-        check("track.rigidity_weight", self.rigidity_weight, 0.0, false, non_negative)?;
-        check("track.rigidity_scale", self.rigidity_scale, 0.0, false, non_negative)?;
-        check("track.template_weight", self.template_weight, 0.0, false, non_negative)?;
-        check("track.temporal_weight", self.temporal_weight, 0.0, false, non_negative)?;
-        check("track.damping", self.damping, 0.0, false, non_negative)?;
+        check("convergence", self.convergence, 0.0, false, non_negative)?;
+        check("sigma_initial", self.sigma_initial, 0.0, true, positive)?;
+        check("sigma_first", self.sigma_first, 0.0, true, positive)?;
+        check("surface_sigma_min", self.surface_sigma_min, 0.0, true, positive)?;
+        check("tangent_sigma", self.tangent_sigma, 0.0, true, positive)?;
+        check("inner_sigma_min", self.inner_sigma_min, 0.0, true, positive)?;
+        check("depth_tolerance", self.depth_tolerance, 0.0, false, non_negative)?;
+        check("outlier_sigmas", self.outlier_sigmas, 0.0, true, positive)?;
+        check("search_radius_max", self.search_radius_max, 0.0, true, positive)?;
+        check("surface_weight", self.surface_weight, 0.0, false, non_negative)?;
+        check("inner_weight", self.inner_weight, 0.0, false, non_negative)?;
+        check("rigidity_weight", self.rigidity_weight, 0.0, false, non_negative)?;
+        check("rigidity_scale", self.rigidity_scale, 0.0, false, non_negative)?;
+        check("template_weight", self.template_weight, 0.0, false, non_negative)?;
+        check("temporal_weight", self.temporal_weight, 0.0, false, non_negative)?;
+        check("damping", self.damping, 0.0, false, non_negative)?;
         if !(self.normal_angle.is_finite() && self.normal_angle > 0.0) {
             return Err(TrackError::InvalidSetting {
-                name: "track.normal_angle",
+                name: "normal_angle",
                 value: format!("{}", self.normal_angle),
                 reason: "must be an angle in radians, above 0 (pi accepts every normal)",
             });
         }
         if !(0.0..=2.0).contains(&self.velocity_prediction) {
             return Err(TrackError::InvalidSetting {
-                name: "track.velocity_prediction",
+                name: "velocity_prediction",
                 value: format!("{}", self.velocity_prediction),
                 reason: "must be between 0 (no prediction) and 2",
             });
         }
         if let CellBlend::Border { width } = self.blend {
-            check("track.blend.width", width, 0.0, false, non_negative)?;
+            check("blend.width", width, 0.0, false, non_negative)?;
         }
         if self.surface_weight + self.inner_weight <= 0.0 {
             return Err(TrackError::InvalidSetting {
-                name: "track.surface_weight",
+                name: "surface_weight",
                 value: format!("{}", self.surface_weight),
                 reason: "surface and inner weights cannot both be 0",
             });

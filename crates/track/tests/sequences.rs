@@ -180,7 +180,7 @@ fn frames_out_of_turn_and_bad_settings_are_errors() {
     let bad = TrackSettings { rigidity_weight: f64::NAN, ..Default::default() };
     assert!(matches!(
         Tracker::new(&template, &seq.stamps, 0, &bad),
-        Err(tessera_track::TrackError::InvalidSetting { name: "track.rigidity_weight", .. })
+        Err(tessera_track::TrackError::InvalidSetting { name: "rigidity_weight", .. })
     ));
     assert!(Tracker::new(&template, &seq.stamps, 5, &TrackSettings::default()).is_err());
     let mut stamps = seq.stamps.clone();

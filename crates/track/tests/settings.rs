@@ -172,16 +172,15 @@ fn a_bad_value_names_its_key() {
     ];
     let mut keys = BTreeSet::new();
     toml_keys(&toml::from_str(&toml::to_string(&d()).expect("ser")).expect("de"), "", &mut keys);
-    // The names keep the type's prefix (`tests/sequences.rs` matches `track.rigidity_weight`);
-    // after it comes the serde key.
+    // The names are the serde keys.
     for (s, key) in cases {
-        assert_eq!(bad_name(s.validate()), format!("track.{key}"));
+        assert_eq!(bad_name(s.validate()), key);
         assert!(keys.contains(key), "{key} is not a key of the serde form");
     }
     let t = TemplateSettings::default;
-    assert_eq!(bad_name(TemplateSettings { patches: 0, ..t() }.validate()), "template.patches");
+    assert_eq!(bad_name(TemplateSettings { patches: 0, ..t() }.validate()), "patches");
     assert_eq!(
         bad_name(TemplateSettings { surface_points: 0, ..t() }.validate()),
-        "template.surface_points"
+        "surface_points"
     );
 }

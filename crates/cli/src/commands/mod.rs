@@ -11,12 +11,7 @@ pub mod run;
 pub mod track;
 pub mod view;
 
-/// What every subcommand is told about the invocation.
-#[derive(Debug, Clone, Copy)]
-pub struct Context {
-    /// `--quiet`: no progress, no summary, only errors.
-    pub quiet: bool,
-}
+pub use crate::context::Context;
 
 /// Exit codes a render-farm scheduler can act on.
 pub mod exit {

@@ -15,7 +15,7 @@ use tessera_track::{Observations, ObserveSettings, observe};
 use super::capture::{Input, frame_cloud};
 use super::{Found, Run, cancelled};
 use crate::PipelineError;
-use crate::run::{Stage, StageReport, StageStatus};
+use crate::report::{Stage, StageReport, StageStatus};
 use crate::scene::Scene;
 
 /// Runs the capture and CVT stages over the frames this run needs (its chunk, or every frame

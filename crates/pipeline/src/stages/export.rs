@@ -12,7 +12,7 @@ use crate::PipelineError;
 use crate::cache::{Lookup, write_atomic};
 use crate::export::{self, ExportInput, ExportSummary, FrameRange};
 use crate::hash::fnv1a64;
-use crate::run::Stage;
+use crate::report::Stage;
 use crate::scene::{MeshesOutput, OutputsSection};
 
 /// Runs (or confirms from the manifest) the export stage; the files go to the report.

@@ -14,7 +14,7 @@ use super::capture::{Capture, InputKind};
 use super::shot::Shot;
 use crate::PipelineError;
 use crate::hash::StableHasher;
-use crate::run::RunOptions;
+use crate::report::RunOptions;
 use crate::scene::Scene;
 
 /// Bumped when a stage's encoding or meaning changes, so old cache entries are not read.

@@ -27,7 +27,7 @@ use std::time::Instant;
 
 use crate::PipelineError;
 use crate::cache::{Cache, Lookup};
-use crate::run::{Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus};
+use crate::report::{Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus};
 use crate::scene::Scene;
 
 use capture::Capture;

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use crate::PipelineError;
-use crate::run::{RunOptions, Stage};
+use crate::report::{RunOptions, Stage};
 use crate::scene::Scene;
 
 /// The frames and folders of a run.
@@ -61,8 +61,11 @@ impl Shot {
             _ => frames.clone(),
         };
         let whole = chunk.len() == frames.len();
-        let template_index =
-            scene.tracking.template_frame.and_then(|t| frames.iter().position(|&f| f == t)).unwrap_or(0);
+        let template_index = scene
+            .tracking
+            .template_frame
+            .and_then(|t| frames.iter().position(|&f| f == t))
+            .unwrap_or(0);
         let Some(&template_frame) = frames.get(template_index) else {
             return Err(PipelineError::Options("the shot has no frames".into()));
         };

@@ -6,7 +6,7 @@ use tessera_io::TrackRecord;
 
 use super::{Computed, Entry, Found, Run, cancelled};
 use crate::PipelineError;
-use crate::run::{Progress, Stage};
+use crate::report::{Progress, Stage};
 
 /// Runs (or takes from the cache) the simulation, and notes the recording in the report.
 ///

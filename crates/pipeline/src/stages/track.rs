@@ -18,7 +18,7 @@ use super::cvt::decode_template;
 use super::keys::PIPELINE_VERSION;
 use super::{Computed, Entry, Found, Run};
 use crate::PipelineError;
-use crate::run::Stage;
+use crate::report::Stage;
 use crate::scene::Scene;
 
 /// The cache folder of the tracker's state after the frames fitted so far.
