@@ -1044,7 +1044,7 @@ mod tests {
             let text = format!("{GOOD}[[effects]]\nkind = \"{}\"\n", effect.name());
             let doc: toml::Table = toml::from_str(&text).unwrap();
             let scene = Scene::deserialize(toml::Value::Table(doc)).unwrap();
-            assert_eq!(scene.effects, [effect.clone()], "{}", effect.name());
+            assert_eq!(scene.effects, std::slice::from_ref(&effect), "{}", effect.name());
             if !matches!(effect, fx::EffectSettings::Morph(_)) {
                 assert_eq!(Scene::parse(&text, "t.toml").unwrap().effects, [effect]);
             }
