@@ -23,16 +23,18 @@ points = 10000
 
 [cvt]
 cells = 150
-iterations = 2
-template_iterations = 4
+optimizer = { iterations = 2 }
 
 [tracking]
-patches = 6
-surface_points = 1000
+template_iterations = 4
+template = { patches = 6, surface_points = 1000 }
+observe = { surface_points = 1000 }
 
 [simulation]
-extra_time = 0.1
 threads = 1
+
+[run]
+extra_time = 0.1
 
 [[effects]]
 kind = "erosion"
@@ -65,6 +67,16 @@ fn run_writes_outputs_then_reuses_the_cache() {
         let row = t.lines().find(|l| l.trim_start().starts_with(stage)).unwrap();
         assert!(row.contains("cached"), "{stage} not cached: {row}\n{t}");
     }
+    // The shot's track file records its capture, so eval-track scores it with no other
+    // argument, and `tessera info` reads it.
+    let eval = tessera(dir.path(), &["eval-track", "out/tiny.tracks", "--json", "--points", "500"]);
+    assert!(eval.status.success(), "{}", text(&eval));
+    let v: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let rms = v["rms_fraction"].as_f64().unwrap();
+    assert!(rms > 0.0 && rms < 0.03, "RMS error {rms} of the diagonal");
+    assert_eq!(v["frame_numbers"].as_array().unwrap().len(), 4);
+    let info = tessera(dir.path(), &["info", "out/tiny.tracks"]);
+    assert!(text(&info).contains("tracks: 150 cells"), "{}", text(&info));
 }
 
 #[test]

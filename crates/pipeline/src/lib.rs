@@ -35,7 +35,10 @@
 //! let scene = Scene::parse("[input]\nsource = \"builtin:runner\"\nframes = \"1-20\"\n", "inline")?;
 //! assert_eq!(scene.frames()?.len(), 20);
 //! let err = Scene::parse("[input]\nsource = \"builtin:runner\"\n[cvt]\ncels = 10\n", "inline").unwrap_err();
-//! assert_eq!(err.to_string(), "inline:4: `cvt.cels`: unknown field `cels`, expected one of `cells`, `iterations`, `template_iterations`, `template_frame`, `seed`");
+//! assert!(err.to_string().starts_with("inline:4: `cvt.cels`: unknown field `cels`, expected one of `cells`"), "{err}");
+//! // A key of the scene format before the settings types were shared names its replacement.
+//! let err = Scene::parse("[input]\nsource = \"builtin:runner\"\n[cvt]\niterations = 3\n", "inline").unwrap_err();
+//! assert_eq!(err.to_string(), "inline:4: `cvt.iterations`: `cvt.iterations` is now `cvt.optimizer.iterations`");
 //! # Ok::<(), tessera_pipeline::PipelineError>(())
 //! ```
 #![warn(missing_docs)]

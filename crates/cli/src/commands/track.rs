@@ -440,12 +440,15 @@ pub fn eval(ctx: &Context, args: EvalArgs) -> Result<()> {
             bad_input("the track file names no template tessellation: give --template")
         })?;
     let template = read_tessellation(&template_file)?;
-    let dir = args
-        .capture
-        .clone()
-        .or_else(|| info["capture_dir"].as_str().map(PathBuf::from))
-        .ok_or_else(|| bad_input("the track file names no capture folder: give --capture"))?;
-    let truth = read_truth(&dir, &record.tracks.stamps)?;
+    // The ground truth: a capture folder's (given, or named by the file), else the one a
+    // shot's track file records (its source and capture settings).
+    let dir = args.capture.clone().or_else(|| info["capture_dir"].as_str().map(PathBuf::from));
+    let truth = match dir {
+        Some(dir) => read_truth(&dir, &record.tracks.stamps)?,
+        None => tessera_pipeline::run::recorded_truth(&record)?.ok_or_else(|| {
+            bad_input("the track file names no capture folder and no source: give --capture")
+        })?,
+    };
     let reference = match args.reference_frame {
         None => 0,
         Some(f) => record

@@ -13,7 +13,7 @@ use crate::cache::{Lookup, write_atomic};
 use crate::export::{self, ExportInput, ExportSummary, FrameRange};
 use crate::hash::fnv1a64;
 use crate::report::Stage;
-use crate::scene::{MeshesOutput, OutputsSection};
+use crate::scene::{MeshesOutput, OutputsSection, Scene};
 
 /// Runs (or confirms from the manifest) the export stage; the files go to the report.
 ///
@@ -131,7 +131,7 @@ fn export_all(
         run.step(Stage::Export, i as u64 + 1, total, format!("{} written", job.name()))?;
     }
     if whole_files {
-        files.extend(write_kinematics(tess, tracks, &out, &run.scene.outputs.name)?);
+        files.extend(write_kinematics(tess, tracks, &out, run.scene)?);
     }
     Ok(files)
 }
@@ -195,20 +195,44 @@ fn write_job(
 }
 
 /// The tracked performance and its template beside the shot, as `tessera track` writes
-/// them, so that `tessera view OUTPUT_DIR` and other tools can open the kinematics.
+/// them, so that `tessera view OUTPUT_DIR` and other tools can open the kinematics. The track
+/// file's info also names the template beside it and records the shot's input and capture
+/// settings, so that `tessera eval-track OUTPUT_DIR/NAME.tracks` can score it against the
+/// ground truth (see [`crate::run::recorded_truth`]).
 fn write_kinematics(
     tess: &Tessellation,
     tracks: &TrackRecord,
     out: &Path,
-    name: &str,
+    scene: &Scene,
 ) -> Result<[PathBuf; 2], PipelineError> {
+    let name = &scene.outputs.name;
+    let template_name = format!("{name}.template.ply");
+    let record =
+        TrackRecord { info: shot_info(&tracks.info, scene, &template_name), ..tracks.clone() };
     let tracks_path = out.join(format!("{name}.tracks"));
-    write_atomic(&tracks_path, &tessera_io::tracks_to_bytes(tracks)?)?;
-    let template_path = out.join(format!("{name}.template.ply"));
+    write_atomic(&tracks_path, &tessera_io::tracks_to_bytes(&record)?)?;
+    let template_path = out.join(template_name);
     let ply = tessera_io::tessellation::tessellation_to_ply(tess, PlyFormat::BinaryLittleEndian)?;
     let bytes = tessera_io::ply::ply_to_bytes(&ply, &template_path.display().to_string())?;
     write_atomic(&template_path, &bytes)?;
     Ok([tracks_path, template_path])
+}
+
+/// The track file's info as a shot writes it: the tracking stage's own (settings), the
+/// template's file name, the scene's input and capture settings, and for clouds read from a
+/// pattern the folder that holds them (and the capture's `capture.json` when there is one).
+fn shot_info(tracking_info: &str, scene: &Scene, template_name: &str) -> String {
+    let mut info: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(tracking_info).unwrap_or_default();
+    let value = |v: serde_json::Result<serde_json::Value>| v.unwrap_or(serde_json::Value::Null);
+    info.insert("template".into(), template_name.into());
+    info.insert("input".into(), value(serde_json::to_value(&scene.input)));
+    info.insert("capture".into(), value(serde_json::to_value(&scene.capture)));
+    if let Some(pattern) = scene.input.as_ref().and_then(|i| i.pattern.as_deref()) {
+        let dir = Path::new(pattern).parent().map(Path::to_path_buf).unwrap_or_default();
+        info.insert("capture_dir".into(), dir.to_string_lossy().into_owned().into());
+    }
+    serde_json::Value::Object(info).to_string()
 }
 
 /// The export manifest: one line per file, `SIZE CHECKSUM PATH`.

@@ -6,7 +6,8 @@
 //! `track-progress` entry of the track key (overwritten frame by frame, removed when the
 //! tracks are cached), and a resumed run continues from it with [`Tracker::resume`].
 
-use tessera_core::{FrameStamp, Tessellation};
+use tessera_capture::{CaptureSettings, SourceSpec, ground_truth, open_source};
+use tessera_core::{AnimatedMesh, FrameStamp, Tessellation};
 use tessera_io::TrackRecord;
 use tessera_track::{
     FrameStatus, Observations, Template, TrackResult, TrackSettings, Tracker, TrackerState,
@@ -160,6 +161,36 @@ fn record_of(result: &TrackResult, scene: &Scene) -> TrackRecord {
     })
     .to_string();
     track_record(result, info)
+}
+
+/// The ground truth of a track file that a shot wrote (`OUTPUT_DIR/NAME.tracks`), rebuilt from
+/// the input and capture settings its info records: the source's posed reference surfaces at
+/// the tracked frames. `None` when the file records no `source` (a capture read from a
+/// pattern: its ground truth, if any, lies in the capture's folder, which the info names as
+/// `capture_dir`).
+///
+/// # Errors
+/// [`PipelineError::Options`] when the recorded settings cannot be read back;
+/// [`PipelineError::Capture`] when the source cannot be opened or posed (a glTF file that
+/// moved).
+pub fn recorded_truth(record: &TrackRecord) -> Result<Option<AnimatedMesh>, PipelineError> {
+    let Ok(info) = serde_json::from_str::<serde_json::Value>(&record.info) else {
+        return Ok(None);
+    };
+    let input = &info["input"];
+    let Some(source) = input["source"].as_str() else { return Ok(None) };
+    let spec =
+        SourceSpec::parse(source).map_err(|source| PipelineError::Capture { frame: 0, source })?;
+    let mut settings: CaptureSettings = serde_json::from_value(info["capture"].clone())
+        .map_err(|e| PipelineError::Options(format!("the track file's capture settings: {e}")))?;
+    settings.frames = record.tracks.stamps.iter().map(|s| s.number).collect();
+    settings.fps = input["fps"].as_f64().unwrap_or(record.tracks.fps);
+    settings.origin_frame = input["origin_frame"].as_i64().unwrap_or(1);
+    let source = open_source(&spec, &settings)
+        .map_err(|source| PipelineError::Capture { frame: 0, source })?;
+    let truth = ground_truth(source.as_ref(), &settings)
+        .map_err(|source| PipelineError::Capture { frame: 0, source })?;
+    Ok(Some(truth))
 }
 
 /// The track file's record of a tracking result (what `tessera track` and the pipeline
