@@ -25,6 +25,8 @@ use std::path::{Path, PathBuf};
 /// cli, viewer`; `capture` uses core and io; `effects` may use `sim`, `cvt` may use `surface`.
 const ALLOWED: &[(&str, &[&str])] = &[
     ("core", &[]),
+    // Dev-only helpers for tests: no crate lists it, so none may name it in [dependencies].
+    ("test-support", &["core"]),
     ("io", &["core"]),
     ("surface", &["core"]),
     ("cvt", &["core", "surface"]),

@@ -2,42 +2,10 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key.
 
-use std::collections::BTreeSet;
 
+use tessera_core::settings::KeyList;
+use tessera_test_support::{round_trip, toml_keys, walk_keys};
 use tessera_capture::{ActorSettings, CaptureError, CaptureSettings};
-use tessera_core::settings::{KeyList, Walk};
-
-/// The dotted keys of a TOML table, with every table on the way (`actor`, `actor.height`).
-fn toml_keys(table: &toml::Table, prefix: &str, out: &mut BTreeSet<String>) {
-    for (k, v) in table {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        if let toml::Value::Table(t) = v {
-            toml_keys(t, &key, out);
-        }
-        out.insert(key);
-    }
-}
-
-/// The keys a walk shows, with every table on the way.
-fn walk_keys(settings: &mut dyn Walk) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    for key in KeyList::of(settings) {
-        let mut at = 0;
-        while let Some(dot) = key[at..].find('.') {
-            out.insert(key[..at + dot].to_string());
-            at += dot + 1;
-        }
-        out.insert(key);
-    }
-    out
-}
-
-fn round_trip(value: &CaptureSettings) -> (CaptureSettings, toml::Table) {
-    let text = toml::to_string(value).expect("settings serialise to TOML");
-    let back = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
-    let table = toml::from_str(&text).expect("the text is a table");
-    (back, table)
-}
 
 fn changed() -> CaptureSettings {
     CaptureSettings {
@@ -95,8 +63,7 @@ fn the_shot_is_not_in_the_serde_form() {
 #[test]
 fn the_walk_shows_every_key_of_the_serde_form() {
     for mut s in [CaptureSettings::default(), changed()] {
-        let mut keys = BTreeSet::new();
-        toml_keys(&round_trip(&s).1, "", &mut keys);
+        let keys = toml_keys(&round_trip(&s).1);
         assert_eq!(walk_keys(&mut s), keys);
         let before = s.clone();
         let _ = KeyList::of(&mut s);
@@ -132,8 +99,7 @@ fn a_bad_value_names_its_key() {
         (actor(ActorSettings { speed: f32::NAN, ..a() }), "actor.speed"),
         (actor(ActorSettings { cycle: 0.0, ..a() }), "actor.cycle"),
     ];
-    let mut keys = BTreeSet::new();
-    toml_keys(&round_trip(&d()).1, "", &mut keys);
+    let keys = toml_keys(&round_trip(&d()).1);
     for (s, key) in cases {
         match s.validate() {
             Err(CaptureError::InvalidSetting { name, .. }) => assert_eq!(name, key),

@@ -2,46 +2,13 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key; bad settings stop a run before it starts.
 
-use std::collections::BTreeSet;
 
-use tessera_core::settings::{KeyList, Walk};
+use tessera_core::settings::KeyList;
+use tessera_test_support::{round_trip, toml_keys, walk_keys};
 use tessera_cvt::{
     CvtError, CvtSettings, Device, GpuSettings, Method, OptimizeSettings, Shape, ShapeSettings,
     VoronoiSettings, primitives, tessellate,
 };
-
-/// The dotted keys of a TOML table, with every table on the way (`optimizer`,
-/// `optimizer.method`).
-fn toml_keys(table: &toml::Table, prefix: &str, out: &mut BTreeSet<String>) {
-    for (k, v) in table {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        if let toml::Value::Table(t) = v {
-            toml_keys(t, &key, out);
-        }
-        out.insert(key);
-    }
-}
-
-/// The keys a walk shows, with every table on the way.
-fn walk_keys(settings: &mut dyn Walk) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    for key in KeyList::of(settings) {
-        let mut at = 0;
-        while let Some(dot) = key[at..].find('.') {
-            out.insert(key[..at + dot].to_string());
-            at += dot + 1;
-        }
-        out.insert(key);
-    }
-    out
-}
-
-fn round_trip(value: &CvtSettings) -> (CvtSettings, toml::Table) {
-    let text = toml::to_string(value).expect("settings serialise to TOML");
-    let back = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
-    let table = toml::from_str(&text).expect("the text is a table");
-    (back, table)
-}
 
 /// Every field away from its default, one per device and method.
 fn changed() -> Vec<CvtSettings> {
@@ -102,8 +69,7 @@ fn the_walk_shows_every_key_of_the_serde_form() {
     let mut all = vec![CvtSettings::default()];
     all.extend(changed());
     for mut s in all {
-        let mut keys = BTreeSet::new();
-        toml_keys(&round_trip(&s).1, "", &mut keys);
+        let keys = toml_keys(&round_trip(&s).1);
         assert_eq!(walk_keys(&mut s), keys);
         let before = s.clone();
         let _ = KeyList::of(&mut s);
@@ -164,8 +130,7 @@ fn a_bad_value_names_its_key() {
         (gpu(GpuSettings { max_rings: 65, ..Default::default() }), "gpu.max_rings"),
         (gpu(GpuSettings { sites_per_bucket: -1.0, ..Default::default() }), "gpu.sites_per_bucket"),
     ];
-    let mut keys = BTreeSet::new();
-    toml_keys(&round_trip(&d()).1, "", &mut keys);
+    let keys = toml_keys(&round_trip(&d()).1);
     for (s, key) in cases {
         assert_eq!(bad_name(&s), key);
         assert!(keys.contains(key), "{key} is not a key of the serde form");

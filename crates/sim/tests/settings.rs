@@ -2,49 +2,13 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key.
 
-use std::collections::BTreeSet;
 
+use tessera_core::settings::KeyList;
+use tessera_test_support::{round_trip, toml_keys, walk_keys};
 use tessera_core::glam::Vec3;
-use tessera_core::settings::{KeyList, Walk};
 use tessera_sim::{
     CollisionSettings, Material, RecallSettings, RunSettings, SimError, SimSettings,
 };
-
-/// The dotted keys of a TOML table, with every table on the way (`recall`, `recall.rotation`).
-fn toml_keys(table: &toml::Table, prefix: &str, out: &mut BTreeSet<String>) {
-    for (k, v) in table {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        if let toml::Value::Table(t) = v {
-            toml_keys(t, &key, out);
-        }
-        out.insert(key);
-    }
-}
-
-/// The keys a walk shows, with every table on the way: a table's toggle (`ground`) is then the
-/// same key as the table its fields are in.
-fn walk_keys(settings: &mut dyn Walk) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    for key in KeyList::of(settings) {
-        let mut at = 0;
-        while let Some(dot) = key[at..].find('.') {
-            out.insert(key[..at + dot].to_string());
-            at += dot + 1;
-        }
-        out.insert(key);
-    }
-    out
-}
-
-fn round_trip<T>(value: &T) -> (T, toml::Table)
-where
-    T: serde::Serialize + serde::de::DeserializeOwned,
-{
-    let text = toml::to_string(value).expect("settings serialise to TOML");
-    let back = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
-    let table = toml::from_str(&text).expect("the text is a table");
-    (back, table)
-}
 
 /// Every field away from its default, with the options in both states.
 fn changed() -> Vec<SimSettings> {
@@ -133,13 +97,11 @@ fn the_walk_shows_every_key_of_the_serde_form() {
     all.extend(changed());
     for mut s in all {
         let (_, table) = round_trip(&s);
-        let mut keys = BTreeSet::new();
-        toml_keys(&table, "", &mut keys);
+        let keys = toml_keys(&table);
         assert_eq!(walk_keys(&mut s), keys);
     }
     let mut run = RunSettings::default();
-    let mut keys = BTreeSet::new();
-    toml_keys(&round_trip(&run).1, "", &mut keys);
+    let keys = toml_keys(&round_trip(&run).1);
     assert_eq!(walk_keys(&mut run), keys);
 }
 
@@ -208,8 +170,7 @@ fn a_bad_value_names_its_key() {
         (SimSettings { ccd_substeps: 100, ..d() }, "ccd_substeps"),
         (SimSettings { contact_reuse: 2.0, ..d() }, "contact_reuse"),
     ];
-    let mut keys = BTreeSet::new();
-    toml_keys(&round_trip(&SimSettings::default()).1, "", &mut keys);
+    let keys = toml_keys(&round_trip(&SimSettings::default()).1);
     for (s, key) in cases {
         assert_eq!(bad_name(&s), key);
         assert!(keys.contains(key), "{key} is not a key of the serde form");

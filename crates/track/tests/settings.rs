@@ -2,37 +2,12 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key.
 
-use std::collections::BTreeSet;
 
-use tessera_core::settings::{KeyList, Walk};
+use tessera_core::settings::Walk;
+use tessera_test_support::{toml_keys, walk_keys};
 use tessera_track::{
     CellBlend, ObserveSettings, PatchDistance, TemplateSettings, TrackError, TrackSettings,
 };
-
-/// The dotted keys of a TOML table, with every table on the way (`blend`, `blend.kind`).
-fn toml_keys(table: &toml::Table, prefix: &str, out: &mut BTreeSet<String>) {
-    for (k, v) in table {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        if let toml::Value::Table(t) = v {
-            toml_keys(t, &key, out);
-        }
-        out.insert(key);
-    }
-}
-
-/// The keys a walk shows, with every table on the way.
-fn walk_keys(settings: &mut dyn Walk) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    for key in KeyList::of(settings) {
-        let mut at = 0;
-        while let Some(dot) = key[at..].find('.') {
-            out.insert(key[..at + dot].to_string());
-            at += dot + 1;
-        }
-        out.insert(key);
-    }
-    out
-}
 
 /// Checks the round trip, the walk's keys and that a walk edits nothing.
 fn check<T>(mut value: T)
@@ -43,8 +18,7 @@ where
     let back: T = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
     assert_eq!(back, value, "{text}");
     let table: toml::Table = toml::from_str(&text).expect("the text is a table");
-    let mut keys = BTreeSet::new();
-    toml_keys(&table, "", &mut keys);
+    let keys = toml_keys(&table);
     let before = value.clone();
     assert_eq!(walk_keys(&mut value), keys, "{text}");
     assert_eq!(value, before, "a walk that edits nothing keeps the settings");
@@ -170,8 +144,7 @@ fn a_bad_value_names_its_key() {
         (TrackSettings { blend: CellBlend::Border { width: -1.0 }, ..d() }, "blend.width"),
         (TrackSettings { surface_weight: 0.0, inner_weight: 0.0, ..d() }, "surface_weight"),
     ];
-    let mut keys = BTreeSet::new();
-    toml_keys(&toml::from_str(&toml::to_string(&d()).expect("ser")).expect("de"), "", &mut keys);
+    let keys = toml_keys(&toml::from_str(&toml::to_string(&d()).expect("ser")).expect("de"));
     // The names are the serde keys.
     for (s, key) in cases {
         assert_eq!(bad_name(s.validate()), key);
