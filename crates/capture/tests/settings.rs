@@ -2,10 +2,9 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key.
 
-
+use tessera_capture::{ActorSettings, CaptureError, CaptureSettings};
 use tessera_core::settings::KeyList;
 use tessera_test_support::{round_trip, toml_keys, walk_keys};
-use tessera_capture::{ActorSettings, CaptureError, CaptureSettings};
 
 fn changed() -> CaptureSettings {
     CaptureSettings {

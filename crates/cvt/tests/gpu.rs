@@ -352,7 +352,10 @@ fn bad_gpu_settings_are_refused() {
         GpuSettings { sites_per_bucket: f64::NAN, ..Default::default() },
     ] {
         let e = GpuEvaluator::new(ctx.clone(), &shape, &voronoi, &bad).unwrap_err();
-        assert!(matches!(e, CvtError::InvalidSetting { name: "GpuSettings", .. }), "{e}");
+        assert!(
+            matches!(e, CvtError::InvalidSetting { name, .. } if name.starts_with("gpu.")),
+            "{e}"
+        );
     }
 }
 

@@ -2,13 +2,12 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key; bad settings stop a run before it starts.
 
-
 use tessera_core::settings::KeyList;
-use tessera_test_support::{round_trip, toml_keys, walk_keys};
 use tessera_cvt::{
     CvtError, CvtSettings, Device, GpuSettings, Method, OptimizeSettings, Shape, ShapeSettings,
     VoronoiSettings, primitives, tessellate,
 };
+use tessera_test_support::{round_trip, toml_keys, walk_keys};
 
 /// Every field away from its default, one per device and method.
 fn changed() -> Vec<CvtSettings> {

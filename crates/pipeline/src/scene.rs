@@ -501,6 +501,18 @@ fn culprit(
     (path, msg)
 }
 
+/// The dotted key path of the smallest part of `doc` that alone makes `fails` fail (a single
+/// key, keeping each table's `kind`), and the message of that failure: how a TOML document
+/// that a serde type refuses is turned into an error naming the key (the scene file and the
+/// viewer's settings file both use it). `None` when no single part fails alone.
+pub fn failing_key(
+    doc: &toml::Table,
+    fails: &dyn Fn(&toml::Table) -> Option<String>,
+) -> Option<(String, String)> {
+    let (path, message) = culprit(doc, fails);
+    message.map(|m| (path_string(&path), clean(&m)))
+}
+
 /// Strips toml's own location decoration from a message (the scene error adds its own).
 fn clean(message: &str) -> String {
     let first = message.lines().find(|l| !l.trim().is_empty()).unwrap_or(message);

@@ -2,13 +2,12 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key.
 
-
-use tessera_core::settings::KeyList;
-use tessera_test_support::{round_trip, toml_keys, walk_keys};
 use tessera_core::glam::Vec3;
+use tessera_core::settings::KeyList;
 use tessera_sim::{
     CollisionSettings, Material, RecallSettings, RunSettings, SimError, SimSettings,
 };
+use tessera_test_support::{round_trip, toml_keys, walk_keys};
 
 /// Every field away from its default, with the options in both states.
 fn changed() -> Vec<SimSettings> {

@@ -2,7 +2,6 @@
 //! survives a TOML round trip, the walk shows exactly the keys of the serde form, unknown keys
 //! are errors and a bad value's error names its key.
 
-
 use tessera_core::settings::Walk;
 use tessera_test_support::{toml_keys, walk_keys};
 use tessera_track::{

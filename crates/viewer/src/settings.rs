@@ -61,27 +61,21 @@ pub fn settings_table(settings: &LiveSettings) -> toml::Table {
     root
 }
 
-/// Reads one table as `T` through TOML text, so that an error names the key of the line it
-/// points at.
+/// Reads one table as `T`; an error names the key at fault (found as the scene file's are,
+/// [`tessera_pipeline::scene::failing_key`]).
 fn read_section<T: DeserializeOwned>(
     table: &toml::Table,
     section: &str,
     path: &Path,
 ) -> Result<T, ViewerError> {
-    let bad = |reason: String| ViewerError::Scene { path: path.into(), reason };
-    let text = toml::to_string(table).map_err(|e| bad(format!("[{section}]: {e}")))?;
-    toml::from_str(&text).map_err(|e: toml::de::Error| {
-        let key = e.span().map(|s| {
-            let start = text[..s.start.min(text.len())].rfind('\n').map_or(0, |i| i + 1);
-            text[start..].split(['=', '\n']).next().unwrap_or("").trim().to_owned()
-        });
-        let message = e.message().trim().to_owned();
-        match key {
-            Some(k) if !k.is_empty() && !k.starts_with('[') => {
-                bad(format!("[{section}] `{k}`: {message}"))
-            }
-            _ => bad(format!("[{section}]: {message}")),
-        }
+    let read = |t: &toml::Table| T::deserialize(toml::Value::Table(t.clone()));
+    read(table).map_err(|whole| {
+        let fails = |t: &toml::Table| read(t).err().map(|e| e.to_string());
+        let reason = match tessera_pipeline::scene::failing_key(table, &fails) {
+            Some((key, message)) => format!("[{section}] `{key}`: {message}"),
+            None => format!("[{section}]: {whole}"),
+        };
+        ViewerError::Scene { path: path.into(), reason }
     })
 }
 
@@ -174,42 +168,22 @@ mod tests {
     use tessera_core::glam::Vec3;
     use tessera_core::settings::{KeyList, Walk};
     use tessera_effects::{DistortionField, ErosionSettings, Region, Selection};
+    use tessera_test_support::{toml_keys, walk_keys};
 
     use super::*;
-
-    /// The dotted leaf keys of a TOML value (arrays count as one leaf).
-    fn leaves(prefix: &str, value: &toml::Value, out: &mut Vec<String>) {
-        match value {
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                    leaves(&key, v, out);
-                }
-            }
-            _ => out.push(prefix.to_owned()),
-        }
-    }
-
-    fn key_set(keys: Vec<String>) -> Vec<String> {
-        let mut keys = keys;
-        keys.sort();
-        keys.dedup();
-        keys
-    }
 
     #[test]
     fn the_panels_cover_every_field_of_the_settings_file() {
         let mut settings = LiveSettings::default();
-        let mut file = Vec::new();
-        leaves("", &toml::Value::try_from(&settings.sim).unwrap(), &mut file);
-        assert_eq!(key_set(KeyList::of(&mut settings.sim)), key_set(file), "sim");
+        let table = |v: toml::Value| v.as_table().cloned().unwrap_or_default();
+        let file = toml_keys(&table(toml::Value::try_from(&settings.sim).unwrap()));
+        assert_eq!(walk_keys(&mut settings.sim), file, "sim");
         for slot in &mut settings.effects {
-            let mut file = Vec::new();
-            leaves("", &toml::Value::try_from(&slot.settings).unwrap(), &mut file);
-            file.retain(|k| k != "kind");
-            let walked = KeyList::of(&mut slot.settings);
+            let mut file = toml_keys(&table(toml::Value::try_from(&slot.settings).unwrap()));
+            file.remove("kind");
+            let walked = walk_keys(&mut slot.settings);
             assert!(walked.len() >= 3, "{} shows {} fields", slot.settings.name(), walked.len());
-            assert_eq!(key_set(walked), key_set(file), "{}", slot.settings.name());
+            assert_eq!(walked, file, "{}", slot.settings.name());
         }
     }
 
