@@ -40,6 +40,7 @@ use crate::stages::{self, Run};
 pub use crate::report::{
     Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus,
 };
+pub use crate::stages::cvt::tessellate_frame;
 pub use crate::stages::track::{recorded_truth, track_record};
 
 /// Runs a scene's stages, reusing what the cache holds.

@@ -18,15 +18,16 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use serde_json::{Value, json};
 use tessera_capture::{CaptureSettings, Motion, ProceduralActor, capture_frame, ground_truth};
-use tessera_core::{AnimatedMesh, FrameStamp, PointCloud, Tessellation};
-use tessera_cvt::{CloudShapeSettings, CvtSettings, Shape, check_cells_for_cloud, tessellate};
+use tessera_core::{AnimatedMesh, FrameStamp, PointCloud};
+use tessera_cvt::CvtSettings;
 use tessera_io::{
     FramePattern, FrameSpec, PlyFormat, TrackRecord, read_mesh, read_point_cloud,
     read_tessellation, read_tracks, scan_sequence, write_tessellation, write_tracks,
 };
+use tessera_pipeline::run::tessellate_frame;
 use tessera_track::{
-    EvalSettings, FrameStatus, Observations, ObserveSettings, TemplateSettings, TrackResult,
-    TrackSettings, Tracker, TrackingMetrics, build_template, evaluate, observe,
+    EvalSettings, FrameReport, FrameStatus, Observations, ObserveSettings, TemplateSettings,
+    TrackResult, TrackSettings, Tracker, TrackingMetrics, build_template, evaluate, observe,
 };
 
 use super::{Context, bad_input};
@@ -150,13 +151,6 @@ fn cvt_settings(cells: usize, iterations: usize, seed: u64, frame: i64) -> CvtSe
     s
 }
 
-/// The tessellation of one frame's cloud (screened Poisson, then the CVT).
-fn tessellate_cloud(cloud: &PointCloud, settings: &CvtSettings) -> Result<Tessellation> {
-    check_cells_for_cloud(cloud, settings.cells)?;
-    let (shape, _report) = Shape::from_cloud(cloud, &CloudShapeSettings::default())?;
-    Ok(tessellate(&shape, settings)?.tessellation)
-}
-
 /// The record written to disk for a result.
 fn record_of(result: &TrackResult, info: String) -> TrackRecord {
     tessera_pipeline::run::track_record(result, info)
@@ -226,7 +220,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     let started = Instant::now();
     // The template: the template frame's CVT, optimised longer.
     let template_cloud = read_cloud(template_index)?;
-    let template_cells = tessellate_cloud(
+    let template_cells = tessellate_frame(
         &template_cloud,
         &cvt_settings(args.cells, args.template_iterations, args.seed, found[template_index].0),
     )
@@ -243,12 +237,13 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         ..Default::default()
     };
     let observe_settings = ObserveSettings { surface_points: args.surface_points, seed: args.seed };
-    let mut tracker = Tracker::new(&template, &stamps, template_index, &settings)?;
     let progress = Progress::new(ctx, "track", stamps.len() as u64, "frames");
     progress.inc(1);
     let mut cvt_seconds = Vec::new();
     let mut warnings = Vec::new();
-    while let Some(i) = tracker.next_frame() {
+    // The library's tracking loop; this command only says where each frame's observations
+    // come from (its cloud, and its tessellation: a file of `--tessellations` or the CVT).
+    let mut observations = |i: usize| -> Result<Observations> {
         let frame = found[i].0;
         let cloud = read_cloud(i)?;
         let t0 = Instant::now();
@@ -257,35 +252,47 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
             None if cloud.is_empty() => None,
             None => {
                 let s = cvt_settings(args.cells, args.cvt_iterations, args.seed, frame);
-                match tessellate_cloud(&cloud, &s) {
+                match tessellate_frame(&cloud, &s) {
                     Ok(t) => Some(t),
                     Err(e) => {
                         // A frame whose surface cannot be rebuilt keeps its surface points.
-                        warnings.push(format!("frame {frame}: no tessellation ({e:#}); fitting its surface points only"));
+                        warnings.push(format!(
+                            "frame {frame}: no tessellation ({e:#}); fitting its surface points only"
+                        ));
                         None
                     }
                 }
             }
         };
         cvt_seconds.push(t0.elapsed().as_secs_f64());
-        let obs: Observations = observe(cells.as_ref(), &cloud, frame, &observe_settings)?;
-        let report = tracker.fit_frame(i, &obs)?;
-        if report.status == FrameStatus::Skipped {
-            warnings.push(format!(
-                "frame {frame}: {} observations, skipped (poses interpolated)",
-                obs.len()
-            ));
-        }
+        Ok(observe(cells.as_ref(), &cloud, frame, &observe_settings)?)
+    };
+    let mut fitted = |report: &FrameReport| {
         progress.message(format!(
-            "frame {frame}: fit {:.2} s, surface {:.1} mm, outliers {:.1}%",
+            "frame {}: fit {:.2} s, surface {:.1} mm, outliers {:.1}%",
+            report.stamp.number,
             report.seconds,
             report.surface_rms * 1e3,
             report.outlier_fraction * 100.0
         ));
         progress.inc(1);
-    }
+    };
+    let result = tessera_track::track(
+        &template,
+        &stamps,
+        template_index,
+        &settings,
+        &mut observations,
+        &mut fitted,
+    )?;
     progress.finish();
-    let result = tracker.finish();
+    for r in result.reports.iter().filter(|r| r.status == FrameStatus::Skipped) {
+        warnings.push(format!(
+            "frame {}: {} observations, skipped (poses interpolated)",
+            r.stamp.number,
+            r.surface_observations + r.inner_observations
+        ));
+    }
 
     let template_file = template_path(&args.out);
     if let Some(d) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -492,7 +499,7 @@ pub fn bench(ctx: &Context, args: &BenchArgs) -> Result<()> {
 
     let started = Instant::now();
     let first = capture_frame(&actor, 1, &capture)?;
-    let template_cells = tessellate_cloud(&first.cloud, &cvt_settings(cells, 50, 1, 1))?;
+    let template_cells = tessellate_frame(&first.cloud, &cvt_settings(cells, 50, 1, 1))?;
     let template = build_template(
         &template_cells,
         &first.cloud,
@@ -510,7 +517,7 @@ pub fn bench(ctx: &Context, args: &BenchArgs) -> Result<()> {
         let frame = capture_frame(&actor, stamps[i].number, &capture)?;
         capture_s.push(t0.elapsed().as_secs_f64());
         let t1 = Instant::now();
-        let cells = tessellate_cloud(
+        let cells = tessellate_frame(
             &frame.cloud,
             &cvt_settings(cells, args.cvt_iterations, 1, stamps[i].number),
         )?;

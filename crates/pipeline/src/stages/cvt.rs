@@ -150,14 +150,14 @@ fn frame_work(
     let capture_seconds = t0.elapsed().as_secs_f64();
     let settings = scene.cvt_settings(f, template);
     if template {
-        let tess = frame_tessellation(&cloud, &settings)
+        let tess = tessellate_frame(&cloud, &settings)
             .map_err(|e| PipelineError::Cvt { frame: f, source: e })?;
         let ply =
             tessera_io::tessellation::tessellation_to_ply(&tess, PlyFormat::BinaryLittleEndian)?;
         let payload = tessera_io::ply::ply_to_bytes(&ply, "template")?;
         return Ok(FrameWork { payload, cells: tess.len(), capture_seconds, warning: None });
     }
-    let (cells, warning) = match frame_tessellation(&cloud, &settings) {
+    let (cells, warning) = match tessellate_frame(&cloud, &settings) {
         Ok(t) => (Some(t), None),
         // A frame whose surface cannot be rebuilt keeps its surface points, as `tessera track`.
         Err(e) => (
@@ -174,7 +174,13 @@ fn frame_work(
     })
 }
 
-fn frame_tessellation(
+/// The tessellation of one captured frame, as every stage and front end makes it: the
+/// screened Poisson surface of the frame's oriented cloud, then the CVT of its inside.
+///
+/// # Errors
+/// Too few points for the cells asked, a surface that cannot be rebuilt, or the CVT's own
+/// errors.
+pub fn tessellate_frame(
     cloud: &tessera_core::PointCloud,
     settings: &CvtSettings,
 ) -> Result<Tessellation, tessera_cvt::CvtError> {
