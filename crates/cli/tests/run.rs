@@ -76,7 +76,12 @@ fn run_writes_outputs_then_reuses_the_cache() {
     assert!(rms > 0.0 && rms < 0.03, "RMS error {rms} of the diagonal");
     assert_eq!(v["frame_numbers"].as_array().unwrap().len(), 4);
     let info = tessera(dir.path(), &["info", "out/tiny.tracks"]);
-    assert!(text(&info).contains("tracks: 150 cells"), "{}", text(&info));
+    let info = text(&info);
+    assert!(info.contains("tracks: 150 cells"), "{info}");
+    assert!(
+        info.contains("capture: builtin:runner") && info.contains("template: tiny.template.ply"),
+        "{info}"
+    );
 }
 
 #[test]

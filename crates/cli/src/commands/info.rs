@@ -224,8 +224,28 @@ pub fn describe_tracks(record: &tessera_io::TrackRecord) -> Vec<String> {
             mm(median(&record.cell_error))
         ),
     ];
-    for line in record.info.lines().filter(|l| !l.trim().is_empty()) {
-        lines.push(format!("  {line}"));
+    // The info is JSON by convention (settings, source, template): its main entries, or the
+    // free text as written.
+    match serde_json::from_str::<Value>(&record.info) {
+        Ok(Value::Object(info)) => {
+            let text = |k: &str| info.get(k).and_then(Value::as_str);
+            if let Some(writer) = text("writer").or(text("format")) {
+                lines.push(format!("  written by {writer}"));
+            }
+            let input = info.get("input").and_then(|i| i.get("source").or(i.get("pattern")));
+            let capture = input.and_then(Value::as_str).or(text("capture"));
+            if let Some(c) = capture {
+                lines.push(format!("  capture: {c}"));
+            }
+            if let Some(t) = text("template") {
+                lines.push(format!("  template: {t}"));
+            }
+        }
+        _ => {
+            for line in record.info.lines().filter(|l| !l.trim().is_empty()) {
+                lines.push(format!("  {line}"));
+            }
+        }
     }
     lines
 }
