@@ -56,7 +56,9 @@ cargo test --workspace --profile ci --all-targets --no-fail-fast
 cargo test --workspace --profile ci --doc
 
 say "embed: the facade from outside the workspace"
-# The workspace's target folder and the root lock's versions: only the small crate compiles.
-CARGO_TARGET_DIR="$PWD/target" cargo run --profile ci --locked --manifest-path embed/Cargo.toml
+# The workspace's target folder and the root lock's versions (copied in; cargo prunes what
+# the facade does not use): only the small crate compiles, and nothing is fetched.
+cp Cargo.lock embed/Cargo.lock
+CARGO_TARGET_DIR="$PWD/target" cargo run --profile ci --offline --manifest-path embed/Cargo.toml
 
 say "all checks passed"
