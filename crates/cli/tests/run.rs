@@ -67,6 +67,14 @@ fn run_writes_outputs_then_reuses_the_cache() {
         let row = t.lines().find(|l| l.trim_start().starts_with(stage)).unwrap();
         assert!(row.contains("cached"), "{stage} not cached: {row}\n{t}");
     }
+    // `--only track` stops after the tracking (the later stages are not run).
+    let only = tessera(dir.path(), &["run", "tiny.toml", "--only", "track"]);
+    assert!(only.status.success(), "{}", text(&only));
+    let t = text(&only);
+    for stage in ["simulate", "export"] {
+        let row = t.lines().find(|l| l.trim_start().starts_with(stage)).unwrap();
+        assert!(row.contains("skipped"), "{stage} not skipped: {row}\n{t}");
+    }
     // The shot's track file records its capture, so eval-track scores it with no other
     // argument, and `tessera info` reads it.
     let eval = tessera(dir.path(), &["eval-track", "out/tiny.tracks", "--json", "--points", "500"]);

@@ -118,6 +118,10 @@ fn run_stages(
         run.skip(&[Stage::Simulate, Stage::Export], "stopped after tracking");
         return Ok((run.end(), Some((template, record))));
     }
+    if only == Some(Stage::Track) {
+        run.skip(&[Stage::Simulate, Stage::Export], "--only track");
+        return Ok((run.end(), None));
+    }
     let recording = stages::simulate::run(&mut run, &template, &record)?;
     if only == Some(Stage::Simulate) {
         run.skip(&[Stage::Export], "--only simulate");

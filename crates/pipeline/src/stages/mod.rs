@@ -156,14 +156,7 @@ impl<'a, 'p> Run<'a, 'p> {
 
     /// Refuses to compute `stage` when `--only` names another one.
     pub(crate) fn require(&self, stage: Stage) -> Result<(), PipelineError> {
-        // The export stage has never been refused here: with `--only track` and a cached
-        // simulation, a run goes on to export. Kept as it was, so that the stage split
-        // changes no run's outcome.
-        if stage == Stage::Export || self.options.only.is_none_or(|o| o == stage) {
-            Ok(())
-        } else {
-            Err(self.missing(stage))
-        }
+        if self.options.only.is_none_or(|o| o == stage) { Ok(()) } else { Err(self.missing(stage)) }
     }
 
     /// The error for a stage whose cached result is not there.
