@@ -204,7 +204,7 @@ fn changing_one_effect_runs_only_the_simulation_and_the_export_again() {
     let scene = small_scene(dir.path());
     let first = run(&scene);
     let mut changed = scene.clone();
-    tessera_pipeline::bench::change_one_effect(&mut changed);
+    tessera_bench::pipeline::change_one_effect(&mut changed);
     assert_ne!(changed, scene);
     let second = run(&changed);
     use StageStatus::{Cached, Computed};

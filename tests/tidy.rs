@@ -36,11 +36,13 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ("effects", &["core", "sim"]),
     ("pipeline", &["core", "io", "surface", "capture", "cvt", "track", "sim", "effects"]),
     ("viewer", &["core", "io", "surface", "capture", "cvt", "track", "sim", "effects", "pipeline"]),
+    // The workloads and tables of `cargo bench` and `tessera bench`: only the CLI names it.
+    ("bench", &["core", "io", "surface", "capture", "cvt", "track", "sim", "effects", "pipeline"]),
     (
         "cli",
         &[
             "core", "io", "surface", "capture", "cvt", "track", "sim", "effects", "pipeline",
-            "viewer",
+            "viewer", "bench",
         ],
     ),
 ];
@@ -49,7 +51,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
 const MAY_PRINT: &[&str] = &["cli", "viewer"];
 
 /// The crates whose `src/` may use `std::fs`.
-const MAY_TOUCH_FILES: &[&str] = &["io", "pipeline", "cli", "viewer"];
+const MAY_TOUCH_FILES: &[&str] = &["io", "pipeline", "bench", "cli", "viewer"];
 
 /// The macros that print.
 const PRINT_MACROS: &[&str] = &["println", "eprintln", "print", "eprint", "dbg"];

@@ -47,6 +47,7 @@ pub mod cloud;
 pub mod device;
 pub mod error;
 pub mod evaluate;
+pub mod frame;
 pub mod geom;
 #[cfg(feature = "gpu")]
 pub mod gpu;
@@ -63,6 +64,7 @@ pub mod tessellate;
 pub use cloud::{CloudReport, CloudShapeSettings, check_cells_for_cloud};
 pub use error::CvtError;
 pub use evaluate::{CpuEvaluator, EvalStats, Evaluation, Evaluator};
+pub use frame::{FrameCells, FrameSurface, tessellate_surface};
 pub use optimize::{IterationReport, optimize};
 pub use settings::{
     CvtSettings, Device, GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings, Method,

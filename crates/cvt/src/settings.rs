@@ -85,6 +85,12 @@ fn positive(name: &'static str, x: f64) -> Result<(), CvtError> {
 }
 
 impl CvtSettings {
+    /// These settings for captured frame `frame`: the seed becomes `seed + frame`, so that
+    /// frames share no initial sites and each frame's cells depend only on its number.
+    pub fn for_frame(&self, frame: i64) -> CvtSettings {
+        CvtSettings { seed: self.seed.wrapping_add(frame as u64), ..self.clone() }
+    }
+
     /// Checks every field with a limit, so that bad settings are an error rather than a run
     /// that never ends or runs out of memory. [`crate::tessellate`] calls it first.
     ///

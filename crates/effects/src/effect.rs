@@ -33,7 +33,7 @@ use std::time::Instant;
 
 use tessera_core::Tessellation;
 use tessera_sim::SimWorld;
-use tessera_sim::bench::StepStats;
+use tessera_sim::StepStats;
 
 use crate::EffectError;
 use crate::shapes::ShapeSchedule;

@@ -22,9 +22,9 @@
 //! | [`Distortion`] | a twist, wave or inflation of the targets | |
 //! | [`Reassembly`] | released cells fly back, one after another | |
 //!
-//! [`bench`](mod@bench) measures the effects on the built-in runner (heat diffusion per
-//! step, whole shots with each effect's cost per step beside the physics'); `cargo bench -p
-//! tessera-effects` prints its table.
+//! `tessera-bench`'s `effects` workload measures the effects on the built-in runner (heat
+//! diffusion per step, whole shots with each effect's cost per step beside the physics');
+//! `cargo bench -p tessera-bench --bench effects` prints its table.
 //!
 //! Every effect takes its cells as a [`Selection`] ([`Region`]: box, sphere, half-space, top
 //! of the shape, depth range, boundary, list, and their combinations). Settings are plain data
@@ -62,7 +62,6 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod bench;
 pub mod distort;
 pub mod effect;
 pub mod erosion;

@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use tessera_core::{CellTracks, Tessellation};
-use tessera_sim::bench::StepStats;
+use tessera_sim::StepStats;
 use tessera_sim::{Prop, Recorder, RunSettings, SimOutput, SimSettings, SimWorld, StepReport};
 
 use crate::{EffectError, EffectOutputs, EffectStack, EffectTiming, ReleaseLog};
@@ -49,18 +49,6 @@ pub struct ShotOutput {
     pub outputs: EffectOutputs,
     /// Where the time went.
     pub timings: ShotTimings,
-}
-
-fn median_split(splits: &[StepReport]) -> StepReport {
-    let pick =
-        |f: fn(&StepReport) -> f64| StepStats::of(&splits.iter().map(f).collect::<Vec<_>>()).median;
-    StepReport {
-        recall_ms: pick(|s| s.recall_ms),
-        physics_ms: pick(|s| s.physics_ms),
-        readback_ms: pick(|s| s.readback_ms),
-        pairs: pick(|s| s.pairs as f64) as usize,
-        touching: pick(|s| s.touching as f64) as usize,
-    }
 }
 
 /// Simulates the tracks from their first frame to their last (plus `run.extra_time`) with the
@@ -147,7 +135,7 @@ pub fn run_shot(
             steps: total,
             build_ms,
             physics: StepStats::of(&physics_ms),
-            physics_split: median_split(&splits),
+            physics_split: StepReport::median_of(&splits),
             effects: effects.timings(),
             stack: effects.stack_timing(),
             record: StepStats::of(&record_ms),

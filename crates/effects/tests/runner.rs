@@ -118,7 +118,7 @@ fn runner_with_erosion_and_gravity_then_pendulum_and_rupture_stays_stable() {
     );
     // A heavy pendulum across the middle of the path at chest height, released at 0.5 s (as in
     // the simulation benchmark) so that it swings through the runner mid-path.
-    let props = tessera_sim::bench::scene_props(&tess, &tracks, 1, 0.5);
+    let props = tessera_bench::sim::scene_props(&tess, &tracks, 1, 0.5);
     let b = run(
         &tess,
         &tracks,

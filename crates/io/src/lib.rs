@@ -33,7 +33,6 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod bench;
 pub mod error;
 pub mod gltf_asset;
 pub mod obj;
@@ -45,7 +44,7 @@ pub mod tracks;
 
 use std::path::Path;
 
-use tessera_core::{PointCloud, TriMesh};
+use tessera_core::{FrameGeometry, PointCloud, TriMesh};
 
 pub use error::{IoError, Location};
 pub use gltf_asset::{ClipInfo, GltfAsset, read_gltf_mesh};
@@ -120,6 +119,33 @@ pub fn read_mesh(path: &Path) -> Result<TriMesh, IoError> {
         FileFormat::Obj => read_obj_mesh(path),
         FileFormat::Off => read_off_mesh(path),
         FileFormat::Gltf => read_gltf_mesh(path),
+    }
+}
+
+/// Reads one captured frame as a capture stage delivers it: a mesh when the file has faces
+/// (any glTF; a PLY with a non-empty `face` element; an OBJ or OFF with at least one face),
+/// otherwise the point cloud of its vertices (with normals where the file has them).
+///
+/// A file whose faces are broken is an error, never read as a cloud instead.
+pub fn read_frame_geometry(path: &Path) -> Result<FrameGeometry, IoError> {
+    match FileFormat::of_path(path)? {
+        FileFormat::Ply => {
+            let header = read_ply_header(path)?;
+            if header.element("face").is_some_and(|faces| faces.count > 0) {
+                Ok(FrameGeometry::Mesh(read_ply_mesh(path)?))
+            } else {
+                Ok(FrameGeometry::Points(read_ply_cloud(path)?))
+            }
+        }
+        FileFormat::Gltf => Ok(FrameGeometry::Mesh(read_gltf_mesh(path)?)),
+        FileFormat::Obj | FileFormat::Off => {
+            let mesh = read_mesh(path)?;
+            if mesh.triangles.is_empty() {
+                Ok(FrameGeometry::Points(read_point_cloud(path)?))
+            } else {
+                Ok(FrameGeometry::Mesh(mesh))
+            }
+        }
     }
 }
 

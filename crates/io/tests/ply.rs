@@ -235,7 +235,9 @@ fn header_only_read_reports_counts() {
 
 #[test]
 fn large_binary_cloud_reads_back_exactly() {
-    let cloud = tessera_io::bench::sphere_cloud(100_000, 3);
+    let mut rng = Rng::new(3);
+    let normals: Vec<_> = (0..100_000).map(|_| rng.unit_vec3()).collect();
+    let cloud = PointCloud { positions: normals.clone(), normals: Some(normals), colors: None };
     let file = tessera_io::ply::point_cloud_to_ply(&cloud, PlyFormat::BinaryLittleEndian).unwrap();
     let bytes = ply_to_bytes(&file, "big").unwrap();
     assert_eq!(bytes.len() - parse_ply_header(&bytes, "big").unwrap().data_offset, 100_000 * 24);

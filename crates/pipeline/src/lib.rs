@@ -10,16 +10,16 @@
 //! - [`cache`]: the cache's checked, atomically written entries; [`hash`]: the stable hash.
 //! - [`export`]: glTF 2.0 binary, USD text, SideFX Labs rigid vertex animation textures,
 //!   per-frame PLY/OBJ mesh sequences and per-frame Houdini points.
-//! - [`bench`](mod@bench): the whole pipeline from nothing and from a warm cache, per stage.
 //!
 //! The crate prints nothing; it writes only the cache and the outputs.
 //!
 //! ```
 //! use tessera_pipeline::export::{self, ExportInput, GltfSettings};
 //!
-//! // Two cells of a synthetic tessellation, ten frames of a synthetic recording.
-//! let tess = export::bench::synthetic_cells(2, 0.04);
-//! let rec = export::bench::synthetic_recording(&tess, 10, 30.0);
+//! // Two cells of a synthetic tessellation, ten frames of a synthetic recording (the
+//! // export benchmark's workload, from the dev-only `tessera-bench`).
+//! let tess = tessera_bench::export::synthetic_cells(2, 0.04);
+//! let rec = tessera_bench::export::synthetic_recording(&tess, 10, 30.0);
 //! let mut glb = Vec::new();
 //! let summary = export::write_gltf(&ExportInput::new(&tess, &rec), &GltfSettings::default(), &mut glb, None)?;
 //! assert_eq!((summary.bodies, summary.frames), (2, 10));
@@ -43,7 +43,6 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod bench;
 pub mod cache;
 mod error;
 pub mod export;

@@ -652,8 +652,7 @@ impl Scene {
     /// CVT settings of frame `frame` (the template's when `template`): `[cvt]` with the seed
     /// `seed + frame`, and `tracking.template_iterations` for the template.
     pub fn cvt_settings(&self, frame: i64, template: bool) -> CvtSettings {
-        let mut s = self.cvt.clone();
-        s.seed = self.cvt.seed.wrapping_add(frame as u64);
+        let mut s = self.cvt.for_frame(frame);
         if template {
             s.optimizer.iterations = self.tracking.template_iterations;
         }

@@ -52,8 +52,8 @@ fn khronos_validator_accepts_the_glb() {
 #[test]
 fn khronos_validator_accepts_tumbling_truncated_octahedra() {
     // Hexagonal faces, releases and hidden bodies from the benchmark workload.
-    let tess = export::bench::synthetic_cells(60, 0.05);
-    let rec = export::bench::synthetic_recording(&tess, 20, 30.0);
+    let tess = tessera_bench::export::synthetic_cells(60, 0.05);
+    let rec = tessera_bench::export::synthetic_recording(&tess, 20, 30.0);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("octahedra.glb");
     export::export_gltf(&ExportInput::new(&tess, &rec), &GltfSettings::default(), &path, None)
@@ -178,8 +178,8 @@ fn a_frame_range_exports_those_frames_only() {
 
 #[test]
 fn same_bytes_with_one_and_two_threads() {
-    let tess = export::bench::synthetic_cells(40, 0.05);
-    let rec = export::bench::synthetic_recording(&tess, 15, 30.0);
+    let tess = tessera_bench::export::synthetic_cells(40, 0.05);
+    let rec = tessera_bench::export::synthetic_recording(&tess, 15, 30.0);
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
             let mut bytes = Vec::new();

@@ -35,8 +35,8 @@ fn usd_core_opens_the_stage_with_every_cell_and_sample() {
 
 #[test]
 fn usd_core_opens_tumbling_truncated_octahedra() {
-    let tess = export::bench::synthetic_cells(100, 0.05);
-    let rec = export::bench::synthetic_recording(&tess, 30, 30.0);
+    let tess = tessera_bench::export::synthetic_cells(100, 0.05);
+    let rec = tessera_bench::export::synthetic_recording(&tess, 30, 30.0);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("octahedra.usda");
     export::export_usd(&ExportInput::new(&tess, &rec), &UsdSettings::default(), &path, None)
@@ -91,8 +91,8 @@ fn transforms_and_visibility_are_the_recorded_ones() {
 
 #[test]
 fn same_bytes_with_one_and_two_threads() {
-    let tess = export::bench::synthetic_cells(600, 0.05);
-    let rec = export::bench::synthetic_recording(&tess, 6, 30.0);
+    let tess = tessera_bench::export::synthetic_cells(600, 0.05);
+    let rec = tessera_bench::export::synthetic_recording(&tess, 6, 30.0);
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
             let mut bytes = Vec::new();

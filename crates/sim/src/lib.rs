@@ -104,7 +104,6 @@
 #![warn(missing_docs)]
 
 pub mod acquire;
-pub mod bench;
 mod cells;
 pub mod error;
 pub mod props;
@@ -113,6 +112,7 @@ pub mod record;
 pub mod run;
 pub mod settings;
 pub mod synthetic;
+pub mod timing;
 pub mod world;
 
 pub use glam;
@@ -123,6 +123,7 @@ pub use props::{Prop, PropMotion, PropShape};
 pub use record::{Recorder, SimOutput, decode, encode};
 pub use run::{RunSettings, simulate};
 pub use settings::{CollisionSettings, Material, RecallSettings, SimSettings};
+pub use timing::StepStats;
 pub use world::{
     BodyControls, BodyStates, ControlsMut, CopySpec, PropStates, SimWorld, StepReport,
 };

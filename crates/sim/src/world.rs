@@ -942,7 +942,7 @@ impl SimWorld {
 
     /// How deep the colliders of touching cells overlap, metres, one figure per pair (0 for a
     /// pair only in predictive contact), measured afresh with parry at the current poses.
-    pub(crate) fn cell_overlaps(&self) -> Vec<f32> {
+    pub fn cell_overlaps(&self) -> Vec<f32> {
         let colliders = &self.physics.colliders;
         let is_body = |h| colliders.get(h).is_some_and(|co| co.user_data != NOT_A_BODY);
         self.physics

@@ -3,7 +3,7 @@
 // Tests may unwrap (house rule); clippy only exempts `#[test]` functions themselves.
 #![allow(clippy::unwrap_used)]
 
-use tessera_sim::bench::BenchSettings;
+use tessera_bench::sim::BenchSettings;
 use tessera_sim::synthetic::{self, RunnerSettings};
 use tessera_sim::{Recorder, SimSettings, SimWorld, encode};
 
@@ -15,7 +15,7 @@ fn recording(threads: usize) -> Vec<u8> {
     let settings = SimSettings { threads, ..Default::default() };
     let mut world = SimWorld::new(&tess, &tracks, &settings).unwrap();
     let bench = BenchSettings { warmup_steps: 10, props: 20, ..Default::default() };
-    for p in tessera_sim::bench::scene_props(&tess, &tracks, bench.props, 0.2) {
+    for p in tessera_bench::sim::scene_props(&tess, &tracks, bench.props, 0.2) {
         world.add_prop(&p).unwrap();
     }
     let mut recorder = Recorder::new(60.0);

@@ -14,7 +14,7 @@
 //! - [`marching_tetrahedra`] and [`marching_cubes`] extract the level set of any [`Grid`];
 //!   marching cubes is the voxel baseline of the paper's Table 1.
 //! - [`metrics`] measures point-to-mesh distances; [`shapes`] samples clouds from shapes with
-//!   known answers; [`bench`](mod@bench) is the benchmark workload.
+//!   known answers (the benchmark workload, in `tessera-bench`, stands on them).
 //!
 //! Everything is deterministic: the same input gives the same mesh, bit for bit, whatever the
 //! number of rayon threads. Nothing here prints or touches files.
@@ -34,7 +34,6 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod bench;
 pub mod error;
 pub mod grid;
 pub mod iso;

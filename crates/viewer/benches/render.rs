@@ -213,7 +213,7 @@ fn run(
         let mut cpu_start = None;
         for f in 0..warm + frames {
             if f == warm {
-                cpu_start = tessera_io::bench::process_cpu_seconds();
+                cpu_start = tessera_bench::clock::process_cpu_seconds();
             }
             // New poses every frame, as a running simulation would stream them.
             let t = f as f32 / 60.0;
@@ -237,12 +237,12 @@ fn run(
                 times.push(start.elapsed().as_secs_f64() * 1000.0);
             }
         }
-        let cpu = match (cpu_start, tessera_io::bench::process_cpu_seconds()) {
+        let cpu = match (cpu_start, tessera_bench::clock::process_cpu_seconds()) {
             (Some(a), Some(b)) => format!("{:.1}", (b - a) * 1000.0 / frames as f64),
             _ => "-".to_owned(),
         };
         times.sort_by(f64::total_cmp);
-        let median = times[times.len() / 2];
+        let median = tessera_bench::stats::median(&times);
         println!(
             "{:<26} {:>10.2} {:>8.1} {:>9.2} {:>9.2} {:>13}",
             name,
@@ -294,7 +294,7 @@ fn run_live(
     let idle = std::env::var("TESSERA_BENCH_LIVE_IDLE").is_ok_and(|v| v == "1");
     let unpaced = std::env::var("TESSERA_BENCH_LIVE_UNPACED").is_ok_and(|v| v == "1");
     let begin = Instant::now();
-    let cpu_start = tessera_io::bench::process_cpu_seconds();
+    let cpu_start = tessera_bench::clock::process_cpu_seconds();
     let threads_start = thread_cpu_seconds();
     while begin.elapsed().as_secs_f64() < seconds {
         let t0 = Instant::now();
@@ -374,13 +374,13 @@ fn run_live(
             others.push(ms);
         }
     }
-    let cpu = match (cpu_start, tessera_io::bench::process_cpu_seconds()) {
+    let cpu = match (cpu_start, tessera_bench::clock::process_cpu_seconds()) {
         (Some(a), Some(b)) => format!("{:.1}", (b - a) * 1000.0 / times.len().max(1) as f64),
         _ => "-".to_owned(),
     };
     let stats = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
-        if v.is_empty() { (0.0, 0.0) } else { (v[v.len() / 2], v[v.len() - 1]) }
+        (tessera_bench::stats::median(v), v.last().copied().unwrap_or(0.0))
     };
     let (median, worst) = stats(&mut times);
     let (near_median, worst_restart) = stats(&mut after_restart);

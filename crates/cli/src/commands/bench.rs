@@ -8,9 +8,7 @@
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
-use tessera_capture::{ActorSettings, AnimatedSource, CaptureSettings, Motion, ProceduralActor};
-use tessera_core::TriMesh;
-use tessera_sim::bench::BenchSettings;
+use tessera_bench::sim::BenchSettings;
 
 use super::Context;
 
@@ -114,13 +112,12 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
 
 fn effects(ctx: &Context, args: &EffectsArgs) -> Result<()> {
     let mut settings = if args.smoke {
-        tessera_effects::bench::BenchSettings::smoke()
+        tessera_bench::effects::BenchSettings::smoke()
     } else {
-        tessera_effects::bench::BenchSettings { cells: args.cells, ..Default::default() }
+        tessera_bench::effects::BenchSettings { cells: args.cells, ..Default::default() }
     };
     settings.sim.threads = args.threads;
-    settings.cpu_clock = tessera_io::bench::cpu_clock();
-    let table = tessera_effects::bench::run(&settings).context("running the effects benchmark")?;
+    let table = tessera_bench::effects::run(&settings).context("running the effects benchmark")?;
     if !ctx.quiet {
         println!("{table}");
     }
@@ -136,30 +133,14 @@ fn sim(ctx: &Context, args: &SimArgs) -> Result<()> {
     settings.sim.threads = args.threads;
     settings.sim.collider_vertices = args.collider_vertices;
     settings.sim.contact_reuse = args.contact_reuse;
-    settings.cpu_clock = tessera_io::bench::cpu_clock();
-    let cells = if args.smoke { 200 } else { args.cells };
+    let (cells, resolution) = if args.smoke { (200, 0.04) } else { (args.cells, 0.02) };
 
-    // The runner at frame 1 (time 0), tessellated, and its cells carried by the actor's motion.
     let prepare = Instant::now();
-    let actor_settings =
-        ActorSettings { resolution: if args.smoke { 0.04 } else { 0.02 }, ..Default::default() };
-    let actor =
-        ProceduralActor::new(Motion::Run, &actor_settings).context("building the runner")?;
-    let mesh = TriMesh { positions: actor.positions(0.0)?, triangles: actor.triangles().to_vec() };
-    let shape = tessera_cvt::Shape::from_mesh(&mesh, &tessera_cvt::ShapeSettings::default())
-        .context("the runner's surface as a shape")?;
-    let cvt =
-        tessera_cvt::tessellate(&shape, &tessera_cvt::CvtSettings { cells, ..Default::default() })
-            .context("tessellating the runner")?;
-    let tess = cvt.tessellation;
-    let centroids: Vec<_> = tess.centroids.iter().map(|c| c.as_vec3()).collect();
-    let capture = CaptureSettings { actor: actor_settings, ..Default::default() };
-    let tracks = tessera_capture::cell_tracks(&actor, &centroids, 0.0, &capture)
-        .context("carrying the cells along the run")?;
+    let (tess, tracks) =
+        tessera_bench::runner::runner_cells(cells, resolution).context("preparing the runner")?;
     let prepare_s = prepare.elapsed().as_secs_f64();
-
     let figures =
-        tessera_sim::bench::run(&tess, &tracks, &settings).context("running the benchmark")?;
+        tessera_bench::sim::run(&tess, &tracks, &settings).context("running the benchmark")?;
     if !ctx.quiet {
         println!(
             "bench sim: built-in runner, {} cells ({} frames at {} fps), prepared in {prepare_s:.1} s{}",
@@ -188,7 +169,7 @@ fn pipeline(ctx: &Context, args: &PipelineArgs) -> Result<()> {
         bars.show(p);
         std::ops::ControlFlow::Continue(())
     };
-    let b = tessera_pipeline::bench::bench_pipeline(&scene, &args.work, &mut show)?;
+    let b = tessera_bench::pipeline::bench_pipeline(&scene, &args.work, &mut show)?;
     if !ctx.quiet {
         let input = scene.input.as_ref().map(|i| i.frames.clone()).unwrap_or_default();
         println!(
@@ -197,11 +178,7 @@ fn pipeline(ctx: &Context, args: &PipelineArgs) -> Result<()> {
             scene.capture.points,
             if args.smoke { ", smoke" } else { "" }
         );
-        println!(
-            "  rayon threads {}, nproc {} (wall times; other processes on a shared machine count)",
-            rayon::current_num_threads(),
-            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
-        );
+        println!("  {}", tessera_bench::clock::machine_line());
         println!("{b}");
     }
     Ok(())

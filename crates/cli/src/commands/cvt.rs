@@ -13,15 +13,13 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use tessera_capture::{CaptureSettings, SourceSpec, open_source};
-use tessera_core::{PointCloud, TriMesh};
+use tessera_core::{FrameGeometry, TriMesh};
 use tessera_cvt::metrics::quality;
 use tessera_cvt::{
-    CloudShapeSettings, CvtResult, CvtSettings, Device, Method, Shape, ShapeSettings,
-    check_cells_for_cloud, tessellate_with,
+    CloudShapeSettings, CvtSettings, Device, FrameSurface, Method, ShapeSettings,
+    tessellate_surface,
 };
-use tessera_io::{
-    FramePattern, FrameSpec, PlyFormat, read_mesh, read_point_cloud, write_tessellation,
-};
+use tessera_io::{FramePattern, FrameSpec, PlyFormat, read_frame_geometry, write_tessellation};
 
 use super::{Context, bad_input};
 use crate::progress::Progress;
@@ -68,12 +66,6 @@ pub struct Args {
     pub device: String,
 }
 
-/// What one frame's input is.
-enum Input {
-    Mesh(TriMesh),
-    Cloud(PointCloud),
-}
-
 /// Runs `tessera cvt`.
 pub fn run(ctx: &Context, args: Args) -> Result<()> {
     let method = match args.method.as_str() {
@@ -88,7 +80,10 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         CvtSettings { cells: args.cells, seed: args.seed, device, ..Default::default() };
     settings.optimizer.iterations = args.iterations;
     settings.optimizer.method = method;
-    let shape_settings = ShapeSettings { weld_tolerance: args.weld, ..Default::default() };
+    let shape_settings = CloudShapeSettings {
+        shape: ShapeSettings { weld_tolerance: args.weld, ..Default::default() },
+        ..Default::default()
+    };
 
     let builtin = args.input.starts_with("builtin:");
     let pattern_in =
@@ -132,7 +127,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
             continue;
         }
         let started = Instant::now();
-        let (name, input) = match &source {
+        let (name, geometry) = match &source {
             Some(src) => {
                 let t = capture.time_of(frame) as f32;
                 let positions = src
@@ -140,7 +135,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
                     .with_context(|| format!("posing {} at frame {frame}", src.name()))?;
                 (
                     format!("{} frame {frame}", src.name()),
-                    Input::Mesh(TriMesh::new(positions, src.triangles().to_vec())),
+                    FrameGeometry::Mesh(TriMesh::new(positions, src.triangles().to_vec())),
                 )
             }
             None => {
@@ -149,30 +144,25 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
                 } else {
                     PathBuf::from(&args.input)
                 };
-                (path.display().to_string(), load(&path)?)
+                if !path.exists() {
+                    return Err(bad_input(format!("{}: no such file", path.display())));
+                }
+                (path.display().to_string(), read_frame_geometry(&path)?)
             }
         };
-        let (shape, warnings) = match &input {
-            Input::Mesh(mesh) => (
-                Shape::from_mesh(mesh, &shape_settings)
-                    .with_context(|| format!("shape of {name}"))?,
-                Vec::new(),
-            ),
-            Input::Cloud(cloud) => {
-                check_cells_for_cloud(cloud, args.cells).with_context(|| name.clone())?;
-                let cs = CloudShapeSettings { shape: shape_settings.clone(), ..Default::default() };
-                let (shape, report) =
-                    Shape::from_cloud(cloud, &cs).with_context(|| format!("surface of {name}"))?;
-                (shape, report.warnings)
-            }
-        };
-        let result: CvtResult = tessellate_with(&shape, &settings, &mut |r| {
-            progress.message(format!(
-                "frame {frame}: iteration {} energy {:.4e}",
-                r.iteration, r.energy
-            ));
-        })
+        let frame_cells = tessellate_surface(
+            FrameSurface::from(&geometry),
+            &shape_settings,
+            &settings,
+            &mut |r| {
+                progress.message(format!(
+                    "frame {frame}: iteration {} energy {:.4e}",
+                    r.iteration, r.energy
+                ));
+            },
+        )
         .with_context(|| format!("tessellating {name}"))?;
+        let result = &frame_cells.result;
         if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
@@ -180,10 +170,10 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         write_tessellation(&out, &result.tessellation, format)?;
         progress.inc(1);
         if !ctx.quiet {
-            for w in &warnings {
+            for w in &frame_cells.warnings {
                 eprintln!("warning: {name}: {w}");
             }
-            let q = quality(&result.tessellation, shape.volume());
+            let q = quality(&result.tessellation, frame_cells.shape_volume);
             println!(
                 "{name}: {} cells ({} on the boundary), {} iterations, energy {:.4e}, G interior {:.5} all {:.5}, volume ratio {:.5}, {:.2} s on {} -> {}",
                 result.tessellation.len(),
@@ -201,18 +191,4 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     }
     progress.finish();
     Ok(())
-}
-
-/// Reads a mesh, or a point cloud when the file has no faces.
-fn load(path: &Path) -> Result<Input> {
-    if !path.exists() {
-        return Err(bad_input(format!("{}: no such file", path.display())));
-    }
-    if let Ok(mesh) = read_mesh(path)
-        && !mesh.triangles.is_empty()
-    {
-        return Ok(Input::Mesh(mesh));
-    }
-    let cloud = read_point_cloud(path)?;
-    Ok(Input::Cloud(cloud))
 }

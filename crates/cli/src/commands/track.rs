@@ -17,7 +17,7 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use serde_json::{Value, json};
-use tessera_capture::{CaptureSettings, Motion, ProceduralActor, capture_frame, ground_truth};
+use tessera_bench::track::TrackBenchSettings;
 use tessera_core::{AnimatedMesh, FrameStamp, PointCloud};
 use tessera_cvt::CvtSettings;
 use tessera_io::{
@@ -27,7 +27,7 @@ use tessera_io::{
 use tessera_pipeline::run::tessellate_frame;
 use tessera_track::{
     EvalSettings, FrameReport, FrameStatus, Observations, ObserveSettings, TemplateSettings,
-    TrackResult, TrackSettings, Tracker, TrackingMetrics, build_template, evaluate, observe,
+    TrackResult, TrackSettings, TrackingMetrics, build_template, evaluate, observe,
 };
 
 use super::{Context, bad_input};
@@ -127,7 +127,7 @@ pub struct BenchArgs {
     /// Per-frame CVT iterations.
     #[arg(long, default_value_t = 10)]
     pub cvt_iterations: usize,
-    /// A tiny run (5 frames, 500 cells, 20 patches, 20 000 points) that only checks the
+    /// A tiny run (3 frames, 300 cells, 12 patches, 10 000 points) that only checks the
     /// benchmark works.
     #[arg(long)]
     pub smoke: bool,
@@ -146,7 +146,7 @@ fn capture_timing(dir: &Path, fps: f64) -> (f64, i64) {
 
 /// Per-frame CVT settings: the frame's own seed, so that frames share no sites.
 fn cvt_settings(cells: usize, iterations: usize, seed: u64, frame: i64) -> CvtSettings {
-    let mut s = CvtSettings { cells, seed: seed.wrapping_add(frame as u64), ..Default::default() };
+    let mut s = CvtSettings { cells, seed, ..Default::default() }.for_frame(frame);
     s.optimizer.iterations = iterations;
     s
 }
@@ -475,99 +475,35 @@ pub fn eval(ctx: &Context, args: EvalArgs) -> Result<()> {
     Ok(())
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// Runs `tessera bench track`: the built-in runner captured in memory, each frame
-/// tessellated from its cloud (timed apart), then fitted (timed), then scored.
+/// tessellated from its cloud (timed apart), then fitted (timed), then scored
+/// ([`tessera_bench::track`]).
 pub fn bench(ctx: &Context, args: &BenchArgs) -> Result<()> {
-    let (frames, cells, patches, points) = if args.smoke {
-        (5, 500, 20, 20_000)
+    let settings = if args.smoke {
+        TrackBenchSettings::smoke()
     } else {
-        (args.frames.max(2), args.cells, args.patches, args.points)
+        TrackBenchSettings {
+            frames: args.frames.max(2),
+            cells: args.cells,
+            patches: args.patches,
+            points: args.points,
+            cvt_iterations: args.cvt_iterations,
+            ..Default::default()
+        }
     };
-    let capture =
-        CaptureSettings { frames: (1..=frames as i64).collect(), points, ..Default::default() };
-    let actor = ProceduralActor::new(Motion::Run, &capture.actor).context("building the runner")?;
-    let truth = ground_truth(&actor, &capture)?;
-    let stamps = capture.stamps();
-
-    let started = Instant::now();
-    let first = capture_frame(&actor, 1, &capture)?;
-    let template_cells = tessellate_frame(&first.cloud, &cvt_settings(cells, 50, 1, 1))?;
-    let template = build_template(
-        &template_cells,
-        &first.cloud,
-        &TemplateSettings { patches, ..Default::default() },
-    )?;
-    let template_s = started.elapsed().as_secs_f64();
-
-    let settings = TrackSettings::default();
-    let mut tracker = Tracker::new(&template, &stamps, 0, &settings)?;
-    let progress = Progress::new(ctx, "bench track", frames as u64, "frames");
+    let progress = Progress::new(ctx, "bench track", settings.frames as u64, "frames");
     progress.inc(1);
-    let (mut capture_s, mut cvt_s, mut fit_s) = (Vec::new(), Vec::new(), Vec::new());
-    while let Some(i) = tracker.next_frame() {
-        let t0 = Instant::now();
-        let frame = capture_frame(&actor, stamps[i].number, &capture)?;
-        capture_s.push(t0.elapsed().as_secs_f64());
-        let t1 = Instant::now();
-        let cells = tessellate_frame(
-            &frame.cloud,
-            &cvt_settings(cells, args.cvt_iterations, 1, stamps[i].number),
-        )?;
-        cvt_s.push(t1.elapsed().as_secs_f64());
-        let obs =
-            observe(Some(&cells), &frame.cloud, stamps[i].number, &ObserveSettings::default())?;
-        let report = tracker.fit_frame(i, &obs)?;
-        fit_s.push(report.seconds);
+    let figures = tessera_bench::track::run(&settings, &mut |report, cvt_s| {
         progress.message(format!(
-            "frame {}: CVT {:.2} s, fit {:.2} s",
-            stamps[i].number,
-            cvt_s[cvt_s.len() - 1],
-            report.seconds
+            "frame {}: CVT {cvt_s:.2} s, fit {:.2} s",
+            report.stamp.number, report.seconds
         ));
         progress.inc(1);
-    }
+    })?;
     progress.finish();
-    let result = tracker.finish();
-    let m = evaluate(
-        &result.tracks,
-        &template.tessellation,
-        Some(&result.cell_patch),
-        &truth,
-        &EvalSettings::default(),
-    )?;
     if !ctx.quiet {
-        println!(
-            "bench track: built-in runner, {frames} frames at {} fps, {points} points per frame, {} cells, {} patches{}",
-            capture.fps,
-            template.cell_count(),
-            template.patch_count(),
-            if args.smoke { ", smoke" } else { "" }
-        );
-        println!(
-            "  rayon threads {}, nproc {} (wall times; other processes on a shared machine count)",
-            rayon::current_num_threads(),
-            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
-        );
-        println!("  {:<44} {:>9} {:>9}", "seconds", "median", "mean");
-        let row = |what: &str, v: &[f64]| {
-            let mean = if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
-            println!("  {what:<44} {:>9.3} {:>9.3}", median(v.to_vec()), mean);
-        };
-        println!("  {:<44} {:>9.3}", "template (Poisson + CVT, 50 iterations)", template_s);
-        row("capture one frame (pose + scan)", &capture_s);
-        row(&format!("per-frame CVT (Poisson + {} iterations)", args.cvt_iterations), &cvt_s);
-        row("fit one frame", &fit_s);
-        let total: Vec<f64> = cvt_s.iter().zip(&fit_s).map(|(a, b)| a + b).collect();
-        row("CVT + fit", &total);
-        print_metrics("accuracy", &m, false);
+        println!("bench {figures}{}", if args.smoke { " (smoke)" } else { "" });
+        print_metrics("accuracy", &figures.metrics, false);
     }
     Ok(())
 }

@@ -33,8 +33,6 @@ mod sequence;
 mod usd;
 mod vat;
 
-pub mod bench;
-
 use std::path::PathBuf;
 
 use tessera_core::{SimRecording, Tessellation};

@@ -8,7 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use tessera_capture::CaptureSettings;
 use tessera_core::Tessellation;
-use tessera_cvt::{CloudShapeSettings, CvtSettings, Shape, check_cells_for_cloud, tessellate};
+use tessera_cvt::{CloudShapeSettings, CvtSettings, FrameSurface, tessellate_surface};
 use tessera_io::PlyFormat;
 use tessera_track::{Observations, ObserveSettings, observe};
 
@@ -174,8 +174,9 @@ fn frame_work(
     })
 }
 
-/// The tessellation of one captured frame, as every stage and front end makes it: the
-/// screened Poisson surface of the frame's oriented cloud, then the CVT of its inside.
+/// The tessellation of one captured frame's cloud, as the stages make it: the screened
+/// Poisson surface of the cloud, then the CVT of its inside ([`tessellate_surface`] with the
+/// default reconstruction).
 ///
 /// # Errors
 /// Too few points for the cells asked, a surface that cannot be rebuilt, or the CVT's own
@@ -184,9 +185,9 @@ pub fn tessellate_frame(
     cloud: &tessera_core::PointCloud,
     settings: &CvtSettings,
 ) -> Result<Tessellation, tessera_cvt::CvtError> {
-    check_cells_for_cloud(cloud, settings.cells)?;
-    let (shape, _) = Shape::from_cloud(cloud, &CloudShapeSettings::default())?;
-    Ok(tessellate(&shape, settings)?.tessellation)
+    let surface = FrameSurface::Cloud(cloud);
+    let cells = tessellate_surface(surface, &CloudShapeSettings::default(), settings, &mut |_| {})?;
+    Ok(cells.result.tessellation)
 }
 
 /// Whether a cached frame decodes (its payload is not kept: tracking reads it again).

@@ -1,32 +1,20 @@
 //! Timings of the capture studio: actor extraction, posing, sampling and cell kinematics.
 //!
-//! `cargo bench -p tessera-capture --bench studio` prints a table (median of 7 runs).
+//! `cargo bench -p tessera-bench --bench studio` prints a table (median of 7 runs).
 //! `TESSERA_BENCH_SMOKE=1` measures each figure once at a small size, as CI does so that the
 //! benchmark cannot rot.
 
-use std::time::Instant;
-
+use tessera_bench::stats::{median, time_runs};
 use tessera_capture::{
     ActorSettings, AnimatedSource, CaptureSettings, Motion, ProceduralActor, capture_frame,
     sample_frame,
 };
 use tessera_core::glam::Vec3;
 
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
-}
-
 /// Median wall time of `runs` calls, milliseconds, and the last result.
 fn time<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut times = Vec::new();
-    let mut last = None;
-    for _ in 0..runs.max(1) {
-        let start = Instant::now();
-        last = Some(f());
-        times.push(start.elapsed().as_secs_f64() * 1e3);
-    }
-    (median(times), last.expect("at least one run"))
+    let Ok((seconds, last)) = time_runs(runs, || Ok::<T, std::convert::Infallible>(f()));
+    (1e3 * median(&seconds), last)
 }
 
 fn row(what: &str, ms: f64) {

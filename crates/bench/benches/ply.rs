@@ -2,14 +2,14 @@
 //! Prints a table of median and minimum times. `TESSERA_BENCH_SMOKE=1` runs one tiny
 //! iteration (CI uses it so the benchmark cannot rot).
 
-use tessera_io::bench::ply_benchmark;
+use tessera_bench::ply::ply_benchmark;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let smoke = std::env::var("TESSERA_BENCH_SMOKE").is_ok_and(|v| v == "1");
     let (points, runs) = if smoke { (1_000, 1) } else { (100_000, 21) };
     let dir = tempfile::tempdir()?;
     let f = ply_benchmark(points, runs, dir.path())?;
-    let nproc = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let nproc = tessera_bench::clock::cores();
     println!(
         "PLY benchmark: {} points with normals, {} runs each, 1 thread (the reader is \
          single-threaded), nproc {nproc}{}",

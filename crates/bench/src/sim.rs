@@ -1,16 +1,18 @@
 //! The benchmark workload: time per step with every cell attached among props, and with every
 //! cell released and piling on the ground.
 //!
-//! Used by `benches/step.rs` (`cargo bench -p tessera-sim`) and by `tessera bench sim`. The
-//! figures are medians of per-step wall-clock times; they are only meaningful in a release
-//! build on an otherwise idle machine.
+//! Used by `benches/step.rs` (`cargo bench -p tessera-bench --bench step`) and by
+//! `tessera bench sim`. The figures are medians of per-step wall-clock times; they are only
+//! meaningful in a release build on an otherwise idle machine.
 
 use std::time::Instant;
 
 use glam::Vec3;
 use tessera_core::{CellTracks, Tessellation};
 
-use crate::{Prop, SimError, SimSettings, SimWorld, StepReport};
+use tessera_sim::{Prop, SimError, SimSettings, SimWorld, StepReport};
+
+use crate::stats::{StepStats, quantile};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -42,7 +44,7 @@ impl Default for BenchSettings {
             attached_steps: 120,
             released_steps: 180,
             props: 20,
-            cpu_clock: None,
+            cpu_clock: crate::clock::cpu_clock(),
         }
     }
 }
@@ -57,43 +59,6 @@ impl BenchSettings {
             ..Default::default()
         }
     }
-}
-
-/// Statistics of per-step times, milliseconds.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepStats {
-    /// Median.
-    pub median: f64,
-    /// 90th percentile.
-    pub p90: f64,
-    /// Slowest step.
-    pub max: f64,
-    /// Mean.
-    pub mean: f64,
-}
-
-impl StepStats {
-    /// Statistics of a list of times (zeros when empty).
-    pub fn of(times: &[f64]) -> StepStats {
-        if times.is_empty() {
-            return StepStats::default();
-        }
-        let mut t = times.to_vec();
-        t.sort_by(f64::total_cmp);
-        let at = |q: f64| quantile(&t, q);
-        StepStats {
-            median: at(0.5),
-            p90: at(0.9),
-            max: at(1.0),
-            mean: t.iter().sum::<f64>() / t.len() as f64,
-        }
-    }
-}
-
-/// The value at fraction `q` (0 to 1) of sorted `values`, the nearest rank (0 when empty).
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let last = sorted.len().saturating_sub(1);
-    sorted.get((last as f64 * q).round() as usize).copied().unwrap_or(0.0)
 }
 
 /// What the benchmark measured.
@@ -190,20 +155,6 @@ pub fn scene_props(
     props
 }
 
-fn median_split(splits: &[StepReport]) -> StepReport {
-    let pick =
-        |f: fn(&StepReport) -> f64| StepStats::of(&splits.iter().map(f).collect::<Vec<_>>()).median;
-    StepReport {
-        recall_ms: pick(|s| s.recall_ms),
-        physics_ms: pick(|s| s.physics_ms),
-        readback_ms: pick(|s| s.readback_ms),
-        pairs: StepStats::of(&splits.iter().map(|s| s.pairs as f64).collect::<Vec<_>>()).median
-            as usize,
-        touching: StepStats::of(&splits.iter().map(|s| s.touching as f64).collect::<Vec<_>>())
-            .median as usize,
-    }
-}
-
 struct Timed {
     wall: Vec<f64>,
     splits: Vec<StepReport>,
@@ -273,14 +224,14 @@ pub fn run(
         simulated,
         props: props.len(),
         threads,
-        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        cores: crate::clock::cores(),
         cell_size,
         build_ms,
         attached: StepStats::of(&attached.wall),
-        attached_split: median_split(&attached.splits),
+        attached_split: StepReport::median_of(&attached.splits),
         attached_cpu_ms: attached.cpu_ms,
         released: StepStats::of(&released.wall),
-        released_split: median_split(&released.splits),
+        released_split: StepReport::median_of(&released.splits),
         released_cpu_ms: released.cpu_ms,
         released_airborne: airborne.count(),
         released_overlap_mm,

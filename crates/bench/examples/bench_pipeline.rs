@@ -1,7 +1,7 @@
 //! The pipeline benchmark without the command line: the demo scene from nothing, from the
 //! warm cache, and with one effect setting changed, with per-stage seconds.
 //!
-//! `cargo run --release -p tessera-pipeline --example bench_pipeline -- [FRAMES CELLS POINTS WORK]`
+//! `cargo run --release -p tessera-bench --example bench_pipeline -- [FRAMES CELLS POINTS WORK]`
 //! (default `1-126 5000 100000 out/bench-pipeline`). `tessera bench pipeline` prints the same
 //! table with progress bars.
 
@@ -35,11 +35,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         ControlFlow::Continue(())
     };
-    let b = tessera_pipeline::bench::bench_pipeline(&scene, &work, &mut show)?;
+    let b = tessera_bench::pipeline::bench_pipeline(&scene, &work, &mut show)?;
     println!(
-        "bench pipeline: demo frames {frames}, {cells} cells, {points} points; rayon threads {}, nproc {}",
-        rayon::current_num_threads(),
-        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        "bench pipeline: demo frames {frames}, {cells} cells, {points} points; {}",
+        tessera_bench::clock::machine_line()
     );
     println!("{b}");
     Ok(())

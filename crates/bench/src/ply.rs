@@ -1,6 +1,5 @@
-//! A fixed PLY workload for benchmarks: write and read a point cloud with normals, binary
-//! and ASCII, several times, and report median and minimum times. `benches/ply.rs` prints
-//! it; a command line can run it too.
+//! The PLY workload: write and read a point cloud with normals, binary and ASCII, several
+//! times, and report median and minimum times (`benches/ply.rs` prints it).
 
 use std::path::Path;
 use std::time::Instant;
@@ -8,31 +7,10 @@ use std::time::Instant;
 use glam::Vec3;
 use tessera_core::{PointCloud, Rng};
 
-use crate::IoError;
-use crate::ply::{PlyFormat, read_ply_cloud, write_ply_cloud};
+use tessera_io::IoError;
+use tessera_io::ply::{PlyFormat, read_ply_cloud, write_ply_cloud};
 
-/// Median and minimum of repeated timings, milliseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Timing {
-    /// Median, milliseconds.
-    pub median_ms: f64,
-    /// Minimum, milliseconds.
-    pub min_ms: f64,
-}
-
-impl Timing {
-    /// The median and minimum of these samples (milliseconds).
-    pub fn from_samples(samples: &mut [f64]) -> Timing {
-        if samples.is_empty() {
-            return Timing::default();
-        }
-        samples.sort_by(f64::total_cmp);
-        let m = samples.len() / 2;
-        let median =
-            if samples.len() % 2 == 1 { samples[m] } else { 0.5 * (samples[m - 1] + samples[m]) };
-        Timing { median_ms: median, min_ms: samples[0] }
-    }
-}
+use crate::stats::Timing;
 
 /// What [`ply_benchmark`] measured.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -69,7 +47,7 @@ fn time(runs: usize, mut f: impl FnMut() -> Result<(), IoError>) -> Result<Timin
         f()?;
         samples.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    Ok(Timing::from_samples(&mut samples))
+    Ok(Timing::of(&samples))
 }
 
 /// Writes a `points`-point cloud with normals as binary and ASCII PLY in `dir`, then times
@@ -117,45 +95,4 @@ pub fn ply_benchmark(points: usize, runs: usize, dir: &Path) -> Result<PlyBenchF
         write_binary,
         write_ascii,
     })
-}
-
-/// CPU time of this process (user + system, all threads), seconds, from `/proc/self/stat`
-/// (its 14th and 15th fields, in the kernel's USER_HZ ticks of 1/100 s); `None` where there
-/// is no such file (not Linux). On a shared machine this is disturbed much less by other
-/// processes than wall time, so the benchmarks print it beside their wall times.
-pub fn process_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    parse_cpu_seconds(&stat)
-}
-
-/// [`process_cpu_seconds`] as the clock the simulation and effects benchmarks take
-/// (`BenchSettings::cpu_clock`), or `None` where this system does not give it.
-pub fn cpu_clock() -> Option<fn() -> f64> {
-    process_cpu_seconds().map(|_| (|| process_cpu_seconds().unwrap_or(0.0)) as fn() -> f64)
-}
-
-/// utime + stime of a `/proc/PID/stat` line, seconds.
-fn parse_cpu_seconds(stat: &str) -> Option<f64> {
-    // The command name may hold spaces and parentheses: the fields after it start after the
-    // last ')'; utime and stime are then the 12th and 13th.
-    let rest = stat.rsplit_once(')')?.1;
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
-}
-
-#[cfg(test)]
-mod cpu_tests {
-    use super::*;
-
-    #[test]
-    fn stat_lines_give_utime_plus_stime() {
-        let line = "1234 (a (weird) name) R 1 2 3 4 5 6 7 8 9 10 250 50 0 0 20 0 4 0 100";
-        assert_eq!(parse_cpu_seconds(line), Some(3.0));
-        assert_eq!(parse_cpu_seconds("garbage"), None);
-        assert_eq!(parse_cpu_seconds("1 (x) R 1 2"), None);
-        if std::path::Path::new("/proc/self/stat").exists() {
-            assert!(process_cpu_seconds().is_some_and(|s| s >= 0.0));
-        }
-    }
 }

@@ -2,17 +2,17 @@
 //! built-in runner with erosion plus gravity pull and with a pendulum plus rupture, each
 //! effect's cost per step beside the physics', and checks that the shots stay stable.
 //!
-//! Used by `benches/effects.rs` (`cargo bench -p tessera-effects`) and meant for
-//! `tessera bench effects`. The runner is the simulation benchmark's: the sim crate's
+//! Used by `benches/effects.rs` (`cargo bench -p tessera-bench --bench effects`) and
+//! by `tessera bench effects`. The runner is the simulation benchmark's: the sim crate's
 //! synthetic running figure ([`tessera_sim::synthetic::runner`]), 2.5 s of motion at 50 fps
 //! (the length of the RUNNER capture), stepped at the simulation's rate. Figures are medians
 //! of per-step wall-clock times: only meaningful in a release build on an otherwise idle
 //! machine.
 //!
 //! ```
-//! use tessera_effects::bench::{self, BenchSettings};
+//! use tessera_bench::effects::{self, BenchSettings};
 //!
-//! let table = bench::run(&BenchSettings::smoke())?;
+//! let table = effects::run(&BenchSettings::smoke())?;
 //! assert!(table.shots.iter().all(|s| s.stable));
 //! assert!(table.heat.median_ms >= 0.0);
 //! println!("{table}");
@@ -22,14 +22,15 @@
 use std::time::Instant;
 
 use tessera_core::{CellTracks, Tessellation};
-use tessera_sim::bench::StepStats;
 use tessera_sim::synthetic::{self, RunnerSettings};
 use tessera_sim::{Prop, SimSettings, SimWorld};
 
-use crate::{
+use tessera_effects::{
     Effect, EffectError, EffectStack, Erosion, ErosionSettings, GravityPull, GravityPullSettings,
     HeatKernel, HeatSettings, Rupture, RuptureSettings,
 };
+
+use crate::stats::StepStats;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -59,7 +60,7 @@ impl Default for BenchSettings {
             sim: SimSettings { threads: 2, ..Default::default() },
             heat_steps: 200,
             shots: true,
-            cpu_clock: None,
+            cpu_clock: crate::clock::cpu_clock(),
         }
     }
 }
@@ -209,7 +210,7 @@ fn kinetic(world: &SimWorld) -> f64 {
         .sum()
 }
 
-/// Runs one whole shot by hand (the loop of [`crate::run_shot`], without recording), checking
+/// Runs one whole shot by hand (the loop of [`tessera_effects::run_shot`], without recording), checking
 /// every cell at every step.
 pub fn shot(
     name: &str,
@@ -297,7 +298,7 @@ pub fn run(settings: &BenchSettings) -> Result<BenchTable, EffectError> {
     });
     let heat = heat(&tess, settings.sim.step_hz, settings.heat_steps, settings.cpu_clock)?;
     let mut shots = Vec::new();
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = crate::clock::cores();
     if settings.shots {
         // Erosion from 0.3 s at 8 cm of depth per second takes most of the figure apart by the
         // end, while the rest sags.
@@ -316,7 +317,7 @@ pub fn run(settings: &BenchSettings) -> Result<BenchTable, EffectError> {
         )?);
         // A heavy pendulum swinging across the middle of the path at chest height, released at
         // 0.5 s so that it meets the runner mid-path (the simulation benchmark's first prop).
-        let props = tessera_sim::bench::scene_props(&tess, &tracks, 1, 0.5);
+        let props = crate::sim::scene_props(&tess, &tracks, 1, 0.5);
         shots.push(shot(
             "pendulum + rupture",
             &tess,

@@ -2,10 +2,10 @@
 //!
 //! Runs at a smoke size (200 cells x 20 frames) by default so it cannot rot; set
 //! `TESSERA_BENCH_FULL=1` for the real size (5000 cells x 126 frames) and run it in release:
-//! `TESSERA_BENCH_FULL=1 cargo test -p tessera-pipeline --release --test export_bench -- --nocapture`.
+//! `TESSERA_BENCH_FULL=1 cargo test -p tessera-bench --release --test export -- --nocapture`.
 #![allow(clippy::unwrap_used)]
 
-use tessera_pipeline::export::bench;
+use tessera_bench::export as bench;
 
 #[test]
 fn export_benchmark() {

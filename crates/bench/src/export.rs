@@ -14,10 +14,10 @@ use tessera_core::{
     Adjacency, CellState, FrameStamp, NO_NEIGHBOR, Polyhedra, RigidPose, SimRecording, Tessellation,
 };
 
-use super::{
-    ExportError, ExportInput, GltfSettings, MeshFormat, MeshSequenceSettings, PointsSettings,
-    UsdSettings, VatSettings, export_gltf, export_mesh_sequence, export_points, export_usd,
-    export_vat,
+use tessera_pipeline::export::{
+    ExportError, ExportInput, ExportSummary, GltfSettings, MeshFormat, MeshSequenceSettings,
+    PointsSettings, UsdSettings, VatSettings, export_gltf, export_mesh_sequence, export_points,
+    export_usd, export_vat,
 };
 
 /// `count` truncated-octahedron cells of a body-centred cubic lattice with cubic period
@@ -182,8 +182,7 @@ pub fn run(dir: &Path, cells: usize, frames: usize) -> Result<Vec<BenchRow>, Exp
     let input = ExportInput::new(&tess, &rec);
     let mut rows = Vec::new();
     let mut time =
-        |format: &'static str,
-         run: &mut dyn FnMut() -> Result<super::ExportSummary, ExportError>| {
+        |format: &'static str, run: &mut dyn FnMut() -> Result<ExportSummary, ExportError>| {
             let start = Instant::now();
             let s = run()?;
             rows.push(BenchRow {

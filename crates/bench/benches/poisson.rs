@@ -2,15 +2,15 @@
 //! with 2 mm noise (a sphere, a torus and frame 40 of the capture studio's runner), at the
 //! default resolution, with and without normals.
 //!
-//! `cargo bench -p tessera-surface --bench poisson`; `TESSERA_BENCH_SMOKE=1` runs a tiny size
+//! `cargo bench -p tessera-bench --bench poisson`; `TESSERA_BENCH_SMOKE=1` runs a tiny size
 //! once (CI). `TESSERA_BENCH_POINTS` and `TESSERA_BENCH_RUNS` override the size and the runs;
 //! `RAYON_NUM_THREADS` the thread count. The CPU column is the process's CPU time per run
 //! (1/100 s resolution), steadier than wall time when other processes load the machine.
 
-use tessera_capture::{ActorSettings, CaptureSettings, Motion, ProceduralActor, capture_frame};
-use tessera_surface::bench::{
+use tessera_bench::poisson::{
     BenchCase, BenchConfig, Truth, run_cases, standard_cases, table, without_normals,
 };
+use tessera_capture::{ActorSettings, CaptureSettings, Motion, ProceduralActor, capture_frame};
 
 /// Frame 40 of the capture studio's built-in runner (mid-stride, limbs apart), scanned with
 /// the benchmark's point count and noise; the truth is the posed surface and a noise-free
@@ -35,19 +35,6 @@ fn runner_case(config: &BenchConfig) -> Result<BenchCase, String> {
     })
 }
 
-/// User plus system CPU time of this process, from /proc/self/stat (Linux; zero elsewhere).
-fn process_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return 0.0;
-    };
-    // Fields after the command name (which may hold spaces) start at the state, field 3;
-    // utime and stime are fields 14 and 15, in clock ticks of 1/100 s on Linux.
-    let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (tick(11) + tick(12)) / 100.0
-}
-
 fn main() {
     let smoke = std::env::var("TESSERA_BENCH_SMOKE").is_ok_and(|v| v == "1");
     let mut config = if smoke { BenchConfig::smoke() } else { BenchConfig::default() };
@@ -58,8 +45,7 @@ fn main() {
     if let Some(r) = env("TESSERA_BENCH_RUNS") {
         config.runs = r;
     }
-    config.cpu_clock = Some(process_cpu_seconds);
-    let nproc = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let nproc = tessera_bench::clock::cores();
     println!(
         "tessera-surface poisson benchmark: {} points, {} runs, noise {} m, {} rayon threads, nproc {}",
         config.points,

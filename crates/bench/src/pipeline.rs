@@ -4,8 +4,8 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use crate::{PipelineError, Progress, RunOptions, RunReport, Scene, run_scene};
 use tessera_effects::EffectSettings;
+use tessera_pipeline::{PipelineError, Progress, RunOptions, RunReport, Scene, Stage, run_scene};
 
 /// The three runs of [`bench_pipeline`].
 #[derive(Debug, Clone, PartialEq)]
@@ -27,7 +27,7 @@ impl std::fmt::Display for PipelineBench {
             "{:<10} {:>22} {:>22} {:>22}",
             "stage", "from nothing (s)", "warm cache (s)", "effect changed (s)"
         )?;
-        for stage in crate::Stage::ALL {
+        for stage in Stage::ALL {
             let cell = |r: &RunReport| {
                 r.stage(stage)
                     .map(|s| format!("{:.2} {}", s.seconds, s.status.name()))

@@ -1,26 +1,19 @@
 //! End-to-end timing of the CVT from a mesh, with a phase breakdown and the process's CPU
-//! time: `cargo run --release -p tessera-cvt --example cvt_bench -- [runner|spot|sphere|cube] cells iterations runs`.
+//! time: `cargo run --release -p tessera-bench --example cvt_bench -- [runner|spot|sphere|cube] cells iterations runs`.
 //! (`tessera bench cvt` prints the full table.)
 
 use std::error::Error;
 use std::time::Instant;
 
 use glam::Vec3;
+use tessera_bench::stats::median;
 use tessera_capture::{ActorSettings, AnimatedSource, Motion, ProceduralActor};
 use tessera_core::TriMesh;
 use tessera_cvt::{CvtSettings, Shape, ShapeSettings, primitives, tessellate_with};
 
-/// CPU time of the whole process (all threads), seconds, from /proc (Linux; 0 elsewhere).
+/// CPU time of the process's threads, seconds (0 where the system does not say).
 fn cpu_seconds() -> f64 {
-    let mut ns = 0u64;
-    if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
-        for e in dir.flatten() {
-            if let Ok(s) = std::fs::read_to_string(e.path().join("schedstat")) {
-                ns += s.split_whitespace().next().and_then(|x| x.parse::<u64>().ok()).unwrap_or(0);
-            }
-        }
-    }
-    ns as f64 * 1e-9
+    tessera_bench::clock::live_threads_cpu_seconds().unwrap_or(0.0)
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -64,15 +57,11 @@ fn main() -> Result<(), Box<dyn Error>> {
             r.energy,
         );
     }
-    walls.sort_by(f64::total_cmp);
-    cpus.sort_by(f64::total_cmp);
     println!(
         "median wall {:.3} s, median cpu {:.3} s over {runs} runs, {} threads",
-        walls[walls.len() / 2],
-        cpus[cpus.len() / 2],
+        median(&walls),
+        median(&cpus),
         rayon::current_num_threads()
     );
     Ok(())
 }
-#[allow(dead_code)]
-fn _x() {}

@@ -2,11 +2,11 @@
 //! sequence with erosion plus gravity pull and with a pendulum plus rupture, each effect's
 //! cost per step beside the physics'.
 //!
-//! `cargo bench -p tessera-effects --bench effects` runs the full workload (release build,
+//! `cargo bench -p tessera-bench --bench effects` runs the full workload (release build,
 //! 2 threads; `TESSERA_BENCH_THREADS=k` changes the count). `TESSERA_BENCH_SMOKE=1` runs a
 //! tiny version once, to check that the benchmark still works (CI).
 
-use tessera_effects::bench::{self, BenchSettings};
+use tessera_bench::effects::{self as bench, BenchSettings};
 
 /// The allocator of the `tessera` binary (see its main.rs), so the figures match it.
 #[global_allocator]
@@ -18,7 +18,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(k) = std::env::var("TESSERA_BENCH_THREADS").ok().and_then(|v| v.parse().ok()) {
         settings.sim.threads = k;
     }
-    settings.cpu_clock = tessera_io::bench::cpu_clock();
     println!(
         "tessera-effects benchmark (synthetic runner, {} cells, {} s{})",
         settings.cells,

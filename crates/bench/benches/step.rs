@@ -1,13 +1,13 @@
 //! Time per simulation step: 5000 cells following a run among 20 props, then all released.
 //!
-//! `cargo bench -p tessera-sim --bench step` runs the full workload (release build, 2 threads;
+//! `cargo bench -p tessera-bench --bench step` runs the full workload (release build, 2 threads;
 //! `TESSERA_BENCH_THREADS=k` changes the count, `TESSERA_BENCH_COLLIDER_VERTICES=k` the
 //! colliders' vertex limit, 0 for the full hulls; `TESSERA_BENCH_SUBSTEPS=k` the solver
 //! substeps, `TESSERA_BENCH_CONTACT_REUSE=r` the contact reuse distance in cell sizes).
 //! `TESSERA_BENCH_SMOKE=1` runs a tiny version
 //! once, to check that the benchmark still works (CI).
 
-use tessera_sim::bench::{self, BenchSettings};
+use tessera_bench::sim::{self as bench, BenchSettings};
 use tessera_sim::synthetic::{self, RunnerSettings};
 
 /// The allocator of the `tessera` binary (see its main.rs), so the figures match it.
@@ -32,7 +32,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     {
         settings.sim.contact_reuse = r;
     }
-    settings.cpu_clock = tessera_io::bench::cpu_clock();
     let cells = if smoke { 200 } else { 5000 };
     let (tess, tracks) = synthetic::runner(&RunnerSettings { cells, ..Default::default() });
     println!(

@@ -10,8 +10,10 @@ use std::time::Instant;
 use glam::Vec3;
 use tessera_core::{PointCloud, TriMesh};
 
-use crate::metrics::{DistanceSummary, point_mesh_distances};
-use crate::{PoissonSettings, Reconstruction, SurfaceError, reconstruct, shapes};
+use tessera_surface::metrics::{DistanceSummary, point_mesh_distances};
+use tessera_surface::{PoissonSettings, Reconstruction, SurfaceError, reconstruct, shapes};
+
+use crate::stats::median;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -28,8 +30,8 @@ pub struct BenchConfig {
     pub settings: PoissonSettings,
     /// Seed of the clouds. Default 1.
     pub seed: u64,
-    /// A clock of the process's CPU time in seconds, read around each run when given (the
-    /// caller supplies it: this crate reads no files). Default `None`.
+    /// A clock of the process's CPU time in seconds, read around each run when given.
+    /// Default [`crate::clock::cpu_clock`] (`None` where the system gives none).
     pub cpu_clock: Option<fn() -> f64>,
 }
 
@@ -42,7 +44,7 @@ impl Default for BenchConfig {
             without_normals: true,
             settings: PoissonSettings::default(),
             seed: 1,
-            cpu_clock: None,
+            cpu_clock: crate::clock::cpu_clock(),
         }
     }
 }
@@ -243,10 +245,10 @@ pub fn run_cases(cases: &[BenchCase], config: &BenchConfig) -> Result<Vec<BenchR
             case: case.name.clone(),
             points: cloud.len(),
             runs,
-            median_seconds: median(&mut times),
+            median_seconds: median(&times),
             min_seconds: times.iter().copied().fold(f64::INFINITY, f64::min),
-            median_cpu_seconds: (!cpu.is_empty()).then(|| median(&mut cpu)),
-            phase_seconds: phases.map(|mut v| median(&mut v)),
+            median_cpu_seconds: (!cpu.is_empty()).then(|| median(&cpu)),
+            phase_seconds: phases.map(|v| median(&v)),
             voxel_size: rec.stats.voxel_size,
             dims: rec.stats.dims,
             iterations: rec.stats.iterations,
@@ -264,11 +266,6 @@ pub fn run_cases(cases: &[BenchCase], config: &BenchConfig) -> Result<Vec<BenchR
         });
     }
     Ok(rows)
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() { 0.0 } else { v[v.len() / 2] }
 }
 
 /// The rows as a plain-text table (one line per case, then the accuracy figures).

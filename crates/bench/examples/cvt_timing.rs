@@ -1,6 +1,6 @@
 //! Times energy-and-gradient evaluations at random sites, in process CPU time (robust to a
 //! busy machine) and wall time:
-//! `cargo run --release -p tessera-cvt --example cvt_timing -- [cells] [cube|sphere|torus|runner] [evaluations]`.
+//! `cargo run --release -p tessera-bench --example cvt_timing -- [cells] [cube|sphere|torus|runner] [evaluations]`.
 
 use std::error::Error;
 
@@ -11,17 +11,9 @@ use tessera_cvt::{
     CpuEvaluator, Evaluation, Evaluator, Shape, ShapeSettings, VoronoiSettings, primitives,
 };
 
-/// CPU time of the whole process (all threads), seconds, from /proc (Linux; 0 elsewhere).
+/// CPU time of the process's threads, seconds (0 where the system does not say).
 fn cpu_seconds() -> f64 {
-    let mut ns = 0u64;
-    if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
-        for e in dir.flatten() {
-            if let Ok(s) = std::fs::read_to_string(e.path().join("schedstat")) {
-                ns += s.split_whitespace().next().and_then(|x| x.parse::<u64>().ok()).unwrap_or(0);
-            }
-        }
-    }
-    ns as f64 * 1e-9
+    tessera_bench::clock::live_threads_cpu_seconds().unwrap_or(0.0)
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -59,8 +51,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             out.stats
         );
     }
-    cpu.sort_by(f64::total_cmp);
-    let m = cpu.get(cpu.len() / 2).copied().unwrap_or(0.0);
+    let m = tessera_bench::stats::median(&cpu);
     println!(
         "median cpu per evaluation {:.2} ms = {:.2} us per cell",
         m * 1e3,

@@ -2,7 +2,7 @@
 // Tests may unwrap (house rule); clippy only exempts test functions themselves.
 #![allow(clippy::unwrap_used)]
 
-use tessera_effects::bench::{self, BenchSettings};
+use tessera_bench::effects::{self as bench, BenchSettings};
 
 #[test]
 fn smoke_benchmark_fills_its_table() {

@@ -1,0 +1,66 @@
+//! One captured frame, tessellated: the function every front end (the pipeline's CVT stage,
+//! `tessera cvt`, `tessera track`, the benchmarks) calls for a frame, whether the capture
+//! delivered a mesh or a point cloud.
+
+use tessera_core::{FrameGeometry, PointCloud, TriMesh};
+
+use crate::{
+    CloudShapeSettings, CvtError, CvtResult, CvtSettings, IterationReport, Shape,
+    check_cells_for_cloud, tessellate_with,
+};
+
+/// What a frame's surface is, borrowed: a mesh (closed, or closed once vertices closer than
+/// the weld tolerance are merged) or an oriented point cloud.
+#[derive(Debug, Clone, Copy)]
+pub enum FrameSurface<'a> {
+    /// A triangle mesh.
+    Mesh(&'a TriMesh),
+    /// A point cloud, reconstructed by screened Poisson first.
+    Cloud(&'a PointCloud),
+}
+
+impl<'a> From<&'a FrameGeometry> for FrameSurface<'a> {
+    fn from(geometry: &'a FrameGeometry) -> Self {
+        match geometry {
+            FrameGeometry::Mesh(mesh) => FrameSurface::Mesh(mesh),
+            FrameGeometry::Points(cloud) => FrameSurface::Cloud(cloud),
+        }
+    }
+}
+
+/// A tessellated frame.
+#[derive(Debug, Clone)]
+pub struct FrameCells {
+    /// The CVT's result (its `tessellation` is the frame's cells).
+    pub result: CvtResult,
+    /// Volume of the frame's shape, cubic metres (what the quality figures compare with).
+    pub shape_volume: f64,
+    /// What the reconstruction warned about (normals estimated, parts dropped), empty for a
+    /// mesh.
+    pub warnings: Vec<String>,
+}
+
+/// Tessellates one frame: builds its shape (a cloud's surface reconstructed first, after
+/// checking that it resolves `settings.cells` cells) and runs the CVT, calling `on_iteration`
+/// after every iteration.
+///
+/// # Errors
+/// The errors of [`Shape::from_mesh`], [`Shape::from_cloud`], [`check_cells_for_cloud`] and
+/// [`tessellate_with`].
+pub fn tessellate_surface(
+    surface: FrameSurface<'_>,
+    shape_settings: &CloudShapeSettings,
+    settings: &CvtSettings,
+    on_iteration: &mut dyn FnMut(&IterationReport),
+) -> Result<FrameCells, CvtError> {
+    let (shape, warnings) = match surface {
+        FrameSurface::Mesh(mesh) => (Shape::from_mesh(mesh, &shape_settings.shape)?, Vec::new()),
+        FrameSurface::Cloud(cloud) => {
+            check_cells_for_cloud(cloud, settings.cells)?;
+            let (shape, report) = Shape::from_cloud(cloud, shape_settings)?;
+            (shape, report.warnings)
+        }
+    };
+    let result = tessellate_with(&shape, settings, on_iteration)?;
+    Ok(FrameCells { result, shape_volume: shape.volume(), warnings })
+}
