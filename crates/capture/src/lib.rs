@@ -44,6 +44,7 @@
 pub mod actor;
 pub mod error;
 pub mod extract;
+pub mod folder;
 pub mod gltf;
 pub mod sampler;
 pub mod settings;
@@ -55,6 +56,7 @@ pub mod truth;
 pub use actor::motion::Motion;
 pub use actor::{ActorSettings, ProceduralActor, SkinWeights};
 pub use error::CaptureError;
+pub use folder::{CaptureFolder, CaptureInfo, FolderError};
 pub use gltf::GltfSource;
 pub use sampler::{FrameSample, SurfaceSampler, fixed_hole_centers, sample_frame};
 pub use settings::CaptureSettings;

@@ -310,8 +310,7 @@ pub(crate) fn read_file(path: &std::path::Path) -> Result<Vec<u8>, IoError> {
     std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })
 }
 
-/// Writes a whole file, naming it in the error.
+/// Writes a whole file, whole or not at all ([`crate::write_atomic`]), naming it in the error.
 pub(crate) fn write_file(path: &std::path::Path, bytes: &[u8]) -> Result<(), IoError> {
-    std::fs::write(path, bytes)
-        .map_err(|source| IoError::Write { path: path.to_path_buf(), source })
+    crate::files::write_atomic(path, bytes)
 }

@@ -34,6 +34,7 @@
 #![warn(missing_docs)]
 
 pub mod error;
+mod files;
 pub mod gltf_asset;
 pub mod obj;
 pub mod off;
@@ -47,6 +48,7 @@ use std::path::Path;
 use tessera_core::{FrameGeometry, PointCloud, TriMesh};
 
 pub use error::{IoError, Location};
+pub use files::{partial_path, read_text, write_atomic};
 pub use gltf_asset::{ClipInfo, GltfAsset, read_gltf_mesh};
 pub use obj::{obj_to_string, read_obj_cloud, read_obj_mesh, write_obj};
 pub use off::{off_to_string, read_off_cloud, read_off_mesh, write_off};

@@ -20,7 +20,6 @@
 //! place, so a killed run leaves either the old entry, the new one or a stray `.partial`
 //! (ignored), never half a file under the final name.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::PipelineError;
@@ -124,25 +123,16 @@ fn check(bytes: &[u8], key: u64) -> Result<(), String> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` through `path.partial` and a rename, creating the folder.
+/// Writes `bytes` to `path` whole or not at all ([`tessera_io::write_atomic`]: a temporary
+/// named for the process and the write, flushed, then renamed), creating the folder.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| PipelineError::io(dir, e))?;
     }
-    let mut partial = path.as_os_str().to_owned();
-    partial.push(format!(".{}.partial", std::process::id()));
-    let partial = PathBuf::from(partial);
-    let result = (|| {
-        let mut f = std::fs::File::create(&partial)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&partial, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&partial);
-        return Err(PipelineError::io(path, e));
-    }
-    Ok(())
+    tessera_io::write_atomic(path, bytes).map_err(|e| match e {
+        tessera_io::IoError::Write { path, source } => PipelineError::io(&path, source),
+        other => PipelineError::from(other),
+    })
 }
 
 #[cfg(test)]

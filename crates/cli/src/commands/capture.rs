@@ -10,17 +10,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result};
 use rayon::prelude::*;
-use serde_json::{Value, json};
+use tessera_capture::folder::{relative_to, truth_beside};
 use tessera_capture::{
-    ActorSettings, AnimatedSource, CaptureSettings, SourceSpec, capture_frame, open_source,
+    ActorSettings, CaptureFolder, CaptureInfo, CaptureSettings, SourceSpec, capture_frame,
+    open_source,
 };
 use tessera_io::{FramePattern, FrameSpec, PlyFormat, write_ply_cloud, write_ply_mesh};
 
 use super::{Context, bad_input};
 use crate::progress::Progress;
-
-/// Name of the metadata file written beside the clouds.
-pub const METADATA_FILE: &str = "capture.json";
 
 /// Arguments of `tessera capture`.
 #[derive(Debug, clap::Args)]
@@ -170,18 +168,6 @@ pub fn settings_of(args: &Args) -> Result<CaptureSettings> {
     Ok(settings)
 }
 
-/// The ground-truth pattern for a cloud pattern: the same file names in a `truth` folder.
-fn truth_pattern(clouds: &str) -> Result<String> {
-    let path = Path::new(clouds);
-    let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
-        return Err(bad_input(format!(
-            "--out `{clouds}` has no file name (expected e.g. dir/frame.####.ply)"
-        )));
-    };
-    let dir = path.parent().unwrap_or(Path::new(""));
-    Ok(dir.join("truth").join(name).to_string_lossy().into_owned())
-}
-
 /// Captures as `args` say and writes the files; shows a progress bar per frame.
 pub fn capture(ctx: &Context, args: &Args) -> Result<Summary> {
     let pattern =
@@ -195,7 +181,12 @@ pub fn capture(ctx: &Context, args: &Args) -> Result<Summary> {
     let truth = if args.no_truth {
         None
     } else {
-        let t = truth_pattern(&args.out)?;
+        let t = truth_beside(&args.out).ok_or_else(|| {
+            bad_input(format!(
+                "--out `{}` has no file name (expected e.g. dir/frame.####.ply)",
+                args.out
+            ))
+        })?;
         Some(FramePattern::parse(&t).with_context(|| format!("bad truth pattern `{t}`"))?)
     };
     let settings = settings_of(args)?;
@@ -239,17 +230,19 @@ pub fn capture(ctx: &Context, args: &Args) -> Result<Summary> {
     progress.finish();
 
     let truth_string = truth.as_ref().map(FramePattern::to_pattern_string);
-    let metadata = dir.join(METADATA_FILE);
-    let doc = metadata_json(
-        &args.source,
-        source.as_ref(),
-        &settings,
-        &pattern,
-        truth.as_ref(),
-        &dir,
-        format,
-    );
-    write_metadata(&metadata, doc)?;
+    let folder = CaptureFolder {
+        dir: dir.clone(),
+        info: CaptureInfo::new(
+            &args.source,
+            source.as_ref(),
+            &settings,
+            relative_to(&pattern.to_pattern_string(), &dir),
+            truth_string.as_deref().map(|t| relative_to(t, &dir)),
+            format.header_name(),
+        ),
+    };
+    folder.write()?;
+    let metadata = CaptureFolder::info_path(&dir);
     Ok(Summary {
         source: source.name().to_string(),
         frames: settings.frames.clone(),
@@ -260,93 +253,4 @@ pub fn capture(ctx: &Context, args: &Args) -> Result<Summary> {
         metadata,
         surface: (source.rest_mesh().positions.len(), source.triangles().len()),
     })
-}
-
-/// A pattern relative to the metadata's folder, when it lies inside it.
-fn relative(pattern: &FramePattern, dir: &Path) -> String {
-    let s = pattern.to_pattern_string();
-    let p = Path::new(&s);
-    p.strip_prefix(dir).map(|r| r.to_string_lossy().into_owned()).unwrap_or(s)
-}
-
-/// An `f32` setting as the shortest decimal that reads back as it (0.002, not
-/// 0.0020000000949949026).
-fn num(x: f32) -> Value {
-    format!("{x}").parse::<f64>().map_or(Value::Null, |v| json!(v))
-}
-
-fn metadata_json(
-    spec: &str,
-    source: &dyn AnimatedSource,
-    s: &CaptureSettings,
-    clouds: &FramePattern,
-    truth: Option<&FramePattern>,
-    dir: &Path,
-    format: PlyFormat,
-) -> Value {
-    json!({
-        "format": "tessera-capture",
-        "version": 1,
-        "source": spec,
-        "source_name": source.name(),
-        "source_duration": num(source.duration()),
-        "source_periodic": source.is_periodic(),
-        "fps": s.fps,
-        "origin_frame": s.origin_frame,
-        "frames": s.frames,
-        "points": s.points,
-        "noise": num(s.noise),
-        "normal_noise": num(s.normal_noise),
-        "outliers": num(s.outliers),
-        "outlier_margin": num(s.outlier_margin),
-        "holes": s.holes,
-        "hole_radius": num(s.hole_radius),
-        "holes_follow_surface": s.holes_follow_surface,
-        "seed": s.seed,
-        "loop_clips": s.loop_clips,
-        "actor": {
-            "resolution": num(s.actor.resolution),
-            "height": num(s.actor.height),
-            "blend_radius": num(s.actor.blend_radius),
-            "skin_falloff": num(s.actor.skin_falloff),
-            "speed": num(s.actor.speed),
-            "cycle": num(s.actor.cycle),
-        },
-        "ply_format": format.header_name(),
-        "clouds": relative(clouds, dir),
-        "truth": truth.map(|t| relative(t, dir)),
-        "truth_vertices": source.rest_mesh().positions.len(),
-        "truth_triangles": source.triangles().len(),
-    })
-}
-
-/// Writes the metadata; when a file from another chunk of the same capture (every setting
-/// equal but the frames) is already there, lists the frames of both.
-fn write_metadata(path: &Path, mut doc: Value) -> Result<()> {
-    if let Ok(text) = std::fs::read_to_string(path)
-        && let Ok(old) = serde_json::from_str::<Value>(&text)
-    {
-        let strip = |v: &Value| {
-            let mut v = v.clone();
-            if let Some(o) = v.as_object_mut() {
-                o.remove("frames");
-            }
-            v
-        };
-        if strip(&old) == strip(&doc) {
-            let mut frames: Vec<i64> = old["frames"]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .chain(doc["frames"].as_array().into_iter().flatten())
-                .filter_map(Value::as_i64)
-                .collect();
-            frames.sort_unstable();
-            frames.dedup();
-            doc["frames"] = json!(frames);
-        }
-    }
-    let mut text = serde_json::to_string_pretty(&doc)?;
-    text.push('\n');
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }

@@ -7,8 +7,9 @@ use serde_json::Value;
 use tessera_core::{Aabb, PointCloud, TriMesh};
 use tessera_io::{FileFormat, GltfAsset, PlyFile, read_mesh, read_ply, read_point_cloud};
 
-use super::capture::METADATA_FILE;
 use super::{Context, bad_input};
+use tessera_capture::folder::INFO_FILE as METADATA_FILE;
+use tessera_capture::{CaptureFolder, FolderError};
 
 /// Arguments of `tessera info`.
 #[derive(Debug, clap::Args)]
@@ -251,68 +252,49 @@ pub fn describe_tracks(record: &tessera_io::TrackRecord) -> Vec<String> {
 }
 
 fn describe_capture(meta: &Path) -> Result<Vec<String>> {
-    let text =
-        std::fs::read_to_string(meta).with_context(|| format!("cannot read {}", meta.display()))?;
-    let doc: Value = serde_json::from_str(&text)
-        .map_err(|e| bad_input(format!("{} is not valid JSON: {e}", meta.display())))?;
-    if doc["format"] != "tessera-capture" {
-        return Err(bad_input(format!("{} is not a tessera capture description", meta.display())));
-    }
-    let frames: Vec<i64> =
-        doc["frames"].as_array().into_iter().flatten().filter_map(Value::as_i64).collect();
+    let dir = meta.parent().unwrap_or(Path::new(""));
+    let folder = CaptureFolder::open(dir).map_err(|e| match e {
+        FolderError::NotACapture { .. } => bad_input(e.to_string()),
+        other => anyhow::Error::new(other),
+    })?;
+    let info = &folder.info;
+    let frames = &info.frames;
     let range = match (frames.first(), frames.last()) {
         (Some(a), Some(b)) => format!("{a}..{b}"),
         _ => "none".into(),
     };
-    let dir = meta.parent().unwrap_or(Path::new(""));
+    // Floats as JSON writes them (50.0, 0.002).
     let mut lines = vec![
         format!("{}:", meta.display()),
+        format!("  capture of {} ({})", info.source, info.source_name),
         format!(
-            "  capture of {} ({})",
-            doc["source"].as_str().unwrap_or("?"),
-            doc["source_name"].as_str().unwrap_or("?")
-        ),
-        format!(
-            "  frames: {} ({range}) at {} fps, origin frame {}",
+            "  frames: {} ({range}) at {:?} fps, origin frame {}",
             frames.len(),
-            doc["fps"],
-            doc["origin_frame"]
+            info.fps,
+            info.origin_frame
         ),
         format!(
-            "  points per frame: {}, noise {} m, outliers {}, holes {} (radius {} m), seed {}",
-            doc["points"],
-            doc["noise"],
-            doc["outliers"],
-            doc["holes"],
-            doc["hole_radius"],
-            doc["seed"]
+            "  points per frame: {}, noise {:?} m, outliers {:?}, holes {} (radius {:?} m), seed {}",
+            info.points, info.noise, info.outliers, info.holes, info.hole_radius, info.seed
         ),
     ];
-    if let Some(clouds) = doc["clouds"].as_str() {
-        let present = frames
-            .iter()
-            .filter(|&&f| frame_path(dir, clouds, f).is_some_and(|p| p.is_file()))
-            .count();
+    if let Ok(clouds) = folder.clouds() {
+        let present = frames.iter().filter(|&&f| clouds.path(f).is_file()).count();
         lines.push(format!(
             "  clouds: {} ({present} of {} present)",
-            dir.join(clouds).display(),
+            dir.join(&info.clouds).display(),
             frames.len()
         ));
     }
-    if let Some(truth) = doc["truth"].as_str() {
+    if let Some(truth) = &info.truth {
         lines.push(format!(
             "  ground truth: {} ({} vertices, {} triangles per frame)",
             dir.join(truth).display(),
-            doc["truth_vertices"],
-            doc["truth_triangles"]
+            info.truth_vertices,
+            info.truth_triangles
         ));
     }
     Ok(lines)
-}
-
-fn frame_path(dir: &Path, pattern: &str, frame: i64) -> Option<std::path::PathBuf> {
-    let p = tessera_io::FramePattern::parse(&dir.join(pattern).to_string_lossy()).ok()?;
-    Some(p.path(frame))
 }
 
 fn describe_sequence(input: &str) -> Result<Vec<String>> {

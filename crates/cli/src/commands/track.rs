@@ -18,11 +18,12 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use serde_json::{Value, json};
 use tessera_bench::track::TrackBenchSettings;
+use tessera_capture::CaptureFolder;
 use tessera_core::{AnimatedMesh, FrameStamp, PointCloud};
 use tessera_cvt::CvtSettings;
 use tessera_io::{
-    FramePattern, FrameSpec, PlyFormat, TrackRecord, read_mesh, read_point_cloud,
-    read_tessellation, read_tracks, scan_sequence, write_tessellation, write_tracks,
+    FramePattern, FrameSpec, PlyFormat, TrackRecord, read_point_cloud, read_tessellation,
+    read_tracks, scan_sequence, write_tessellation, write_tracks,
 };
 use tessera_pipeline::run::tessellate_frame;
 use tessera_track::{
@@ -135,12 +136,9 @@ pub struct BenchArgs {
 
 /// Frame rate and origin of a capture, from its capture.json when there is one.
 fn capture_timing(dir: &Path, fps: f64) -> (f64, i64) {
-    let meta = dir.join(super::capture::METADATA_FILE);
-    let parsed =
-        std::fs::read_to_string(&meta).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
-    match parsed {
-        Some(v) => (v["fps"].as_f64().unwrap_or(fps), v["origin_frame"].as_i64().unwrap_or(1)),
-        None => (fps, 1),
+    match CaptureFolder::open_if_any(dir) {
+        Ok(Some(folder)) => (folder.info.fps, folder.info.origin_frame),
+        _ => (fps, 1),
     }
 }
 
@@ -352,32 +350,9 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
 
 /// The true surfaces of `frames` from a capture folder (capture.json names their pattern).
 fn read_truth(dir: &Path, frames: &[FrameStamp]) -> Result<AnimatedMesh> {
-    let meta = dir.join(super::capture::METADATA_FILE);
-    let text = std::fs::read_to_string(&meta).map_err(|e| {
-        bad_input(format!("{}: {e} (eval-track needs the capture's metadata)", meta.display()))
-    })?;
-    let v: Value =
-        serde_json::from_str(&text).with_context(|| format!("reading {}", meta.display()))?;
-    let truth = v["truth"]
-        .as_str()
-        .ok_or_else(|| bad_input(format!("{}: the capture has no ground truth", meta.display())))?;
-    let pattern = FramePattern::parse(&dir.join(truth).to_string_lossy())?;
-    let mut anim = AnimatedMesh::default();
-    for s in frames {
-        let mesh = read_mesh(&pattern.path(s.number))
-            .with_context(|| format!("the true surface of frame {}", s.number))?;
-        if anim.triangles.is_empty() {
-            anim.triangles = mesh.triangles.clone();
-        } else if mesh.triangles != anim.triangles {
-            return Err(bad_input(format!(
-                "the true surface of frame {} changes topology",
-                s.number
-            )));
-        }
-        anim.stamps.push(*s);
-        anim.frames.push(mesh.positions);
-    }
-    Ok(anim)
+    let folder = CaptureFolder::open(dir)
+        .map_err(|e| bad_input(format!("{e:#} (eval-track needs the capture's capture.json)")))?;
+    Ok(folder.truth(frames)?)
 }
 
 /// Prints the figures of an evaluation.

@@ -381,11 +381,11 @@ pub(crate) fn write_file_atomic(
     result
 }
 
-/// The temporary sibling of `path` that [`write_file_atomic`] writes first.
+/// The temporary sibling of `path` that [`write_file_atomic`] writes first, named for this
+/// process and this write ([`tessera_io::partial_path`]): two runs exporting into one folder
+/// never write the same temporary file.
 pub(crate) fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".partial");
-    path.with_file_name(name)
+    tessera_io::partial_path(path)
 }
 
 /// Maps an I/O error of a writer to an [`ExportError`] naming `path`.
