@@ -526,6 +526,62 @@ fn only_io_pipeline_cli_and_viewer_touch_files() {
     );
 }
 
+/// The parts that a stage function composes, which a front end must not compose itself: the
+/// CLI calls the stage (`tessellate_surface`, `tessera_track::track`, `run_scene`,
+/// `render_shot`, the bench workloads), never the shape, the CVT loop, the tracker's
+/// frame-by-frame API, the reconstruction or the simulation world.
+const STAGE_PARTS: &[&str] = &[
+    "Shape",
+    "tessellate",
+    "tessellate_with",
+    "optimize",
+    "random_sites",
+    "CpuEvaluator",
+    "reconstruct",
+    "estimate_normals",
+    "marching_cubes_baseline",
+    "Tracker",
+    "fit_frame",
+    "SimWorld",
+    "Recorder",
+    "EffectStack",
+    "run_shot",
+    "cell_tracks",
+];
+
+/// Where the tokens name one of `names` (as a path segment or a call).
+fn names_used(code: &Code, names: &[&str]) -> Vec<(usize, String)> {
+    code.tokens
+        .iter()
+        .filter(|t| names.contains(&t.text.as_str()))
+        .map(|t| (t.line, t.text.clone()))
+        .collect()
+}
+
+#[test]
+fn the_cli_holds_no_algorithm() {
+    let mut errors = String::new();
+    let cli = root().join("crates/cli");
+    for (path, code) in source_files(&cli) {
+        for (line, what) in names_used(&code, STAGE_PARTS) {
+            let _ = writeln!(errors, "{}:{line}: `{what}`", rel(&path));
+        }
+    }
+    assert!(
+        errors.is_empty(),
+        "`cli` holds no algorithm (ARCHITECTURE.md): it calls the stage functions of the \
+         library crates, not the parts they compose, but:\n{errors}"
+    );
+}
+
+#[test]
+fn the_algorithm_check_sees_stage_parts() {
+    let src = code("fn f() { let s = Shape::from_mesh(m); let r = tessera_cvt::tessellate(&s); }");
+    let found: Vec<String> = names_used(&src, STAGE_PARTS).into_iter().map(|(_, n)| n).collect();
+    assert_eq!(found, ["Shape", "tessellate"]);
+    assert!(names_used(&code("fn f() { tessellate_surface(x) }"), STAGE_PARTS).is_empty());
+}
+
 // ---- Module cycles ----------------------------------------------------------------------
 
 /// One `use` tree's leaves after a prefix: for each, its first path segment and the name it

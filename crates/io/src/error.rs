@@ -304,13 +304,3 @@ impl IoError {
         }
     }
 }
-
-/// Reads a whole file, naming it in the error.
-pub(crate) fn read_file(path: &std::path::Path) -> Result<Vec<u8>, IoError> {
-    std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })
-}
-
-/// Writes a whole file, whole or not at all ([`crate::write_atomic`]), naming it in the error.
-pub(crate) fn write_file(path: &std::path::Path, bytes: &[u8]) -> Result<(), IoError> {
-    crate::files::write_atomic(path, bytes)
-}

@@ -46,12 +46,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     })
 }
 
+/// Reads a whole file, naming it in the error.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, IoError> {
+    std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })
+}
+
+/// Writes a whole file, whole or not at all ([`write_atomic`]), naming it in the error.
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    write_atomic(path, bytes)
+}
+
 /// Reads a whole UTF-8 text file, naming it in the error.
 ///
 /// # Errors
 /// [`IoError::Read`] when it cannot be read, [`IoError::Inconsistent`] when it is not UTF-8.
 pub fn read_text(path: &Path) -> Result<String, IoError> {
-    let bytes = crate::error::read_file(path)?;
+    let bytes = read_file(path)?;
     String::from_utf8(bytes).map_err(|e| IoError::Inconsistent {
         path: path.to_path_buf(),
         message: format!(

@@ -24,7 +24,8 @@ use gltf::animation::{Interpolation, Property};
 use gltf::mesh::Mode;
 use tessera_core::TriMesh;
 
-use crate::error::{IoError, read_file};
+use crate::error::IoError;
+use crate::files::read_file;
 
 /// One animation clip of an asset.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,7 +12,8 @@ use std::path::Path;
 use glam::Vec3;
 use tessera_core::{PointCloud, TriMesh};
 
-use crate::error::{IoError, Location, read_file, write_file};
+use crate::error::{IoError, Location};
+use crate::files::{read_file, write_file};
 
 /// Reads an OBJ file as a triangle mesh (every object and group concatenated, polygons
 /// triangulated). As `tobj` does it, vertices are numbered in the order faces first use them,

@@ -11,7 +11,8 @@ use std::path::Path;
 use glam::Vec3;
 use tessera_core::{PointCloud, TriMesh};
 
-use crate::error::{IoError, Location, read_file, write_file};
+use crate::error::{IoError, Location};
+use crate::files::{read_file, write_file};
 
 /// What an OFF file holds.
 struct OffData {

@@ -25,7 +25,8 @@ use std::path::Path;
 use glam::DVec3;
 use tessera_core::{Adjacency, NO_NEIGHBOR, Polyhedra, Tessellation};
 
-use crate::error::{IoError, read_file};
+use crate::error::IoError;
+use crate::files::read_file;
 use crate::ply::{
     PlyColumn, PlyData, PlyElement, PlyFile, PlyFormat, PlyHeader, PlyList, PlyProperty,
     ScalarType, locate,

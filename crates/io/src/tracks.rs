@@ -32,7 +32,8 @@ use std::path::Path;
 use glam::{Quat, Vec3};
 use tessera_core::{CellTracks, FrameStamp, RigidPose};
 
-use crate::error::{IoError, Location, read_file, write_file};
+use crate::error::{IoError, Location};
+use crate::files::{read_file, write_file};
 
 /// The first eight bytes of a track file.
 pub const TRACKS_MAGIC: &[u8; 8] = b"TSRTRACK";

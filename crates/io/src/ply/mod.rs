@@ -29,7 +29,8 @@ pub use types::{
 pub(crate) use read::locate;
 use read::name_path;
 
-use crate::error::{IoError, Location, read_file, write_file};
+use crate::error::{IoError, Location};
+use crate::files::{read_file, write_file};
 
 /// Reads any PLY file into its generic, columnar form.
 pub fn read_ply(path: &Path) -> Result<PlyFile, IoError> {
