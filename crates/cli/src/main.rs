@@ -3,12 +3,14 @@
 //! Every subcommand lives in its own module under `commands/`; this file only declares them.
 //! Errors are printed with their whole cause chain and give a non-zero exit code.
 
+use std::io::Write as _;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
 mod commands;
 mod context;
+mod output;
 mod progress;
 
 /// mimalloc instead of the system allocator: rapier allocates per contact pair and step, and
@@ -67,11 +69,17 @@ fn main() -> ExitCode {
         Command::View(args) => commands::view::run(&ctx, args),
         Command::Render(args) => commands::render::run(&ctx, args),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("error: {}", commands::chain_text(&err));
-            ExitCode::from(commands::exit_code(&err))
+    let failed_output = output::finish();
+    let (message, code) = match (result, failed_output) {
+        (Err(err), _) => (commands::chain_text(&err), commands::exit_code(&err)),
+        // The reader stopped reading (`| head -1`): it has what it wanted.
+        (Ok(()), Some(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            return ExitCode::SUCCESS;
         }
-    }
+        (Ok(()), Some(e)) => (format!("cannot write to standard output: {e}"), 1),
+        (Ok(()), None) => return ExitCode::SUCCESS,
+    };
+    // Not `eprintln!`: a closed stderr must not turn the error into a panic.
+    let _ = writeln!(std::io::stderr(), "error: {message}");
+    ExitCode::from(code)
 }

@@ -119,7 +119,7 @@ fn effects(ctx: &Context, args: &EffectsArgs) -> Result<()> {
     settings.sim.threads = args.threads;
     let table = tessera_bench::effects::run(&settings).context("running the effects benchmark")?;
     if !ctx.quiet {
-        println!("{table}");
+        crate::outln!("{table}");
     }
     Ok(())
 }
@@ -142,15 +142,15 @@ fn sim(ctx: &Context, args: &SimArgs) -> Result<()> {
     let figures =
         tessera_bench::sim::run(&tess, &tracks, &settings).context("running the benchmark")?;
     if !ctx.quiet {
-        println!(
+        crate::outln!(
             "bench sim: built-in runner, {} cells ({} frames at {} fps), prepared in {prepare_s:.1} s{}",
             tess.len(),
             tracks.frame_count(),
             tracks.fps,
             if args.smoke { ", smoke" } else { "" }
         );
-        println!("{figures}");
-        println!(
+        crate::outln!("{figures}");
+        crate::outln!(
             "(nproc {}; wall times include waiting for other processes on a shared machine)",
             figures.cores
         );
@@ -172,14 +172,14 @@ fn pipeline(ctx: &Context, args: &PipelineArgs) -> Result<()> {
     let b = tessera_bench::pipeline::bench_pipeline(&scene, &args.work, &mut show)?;
     if !ctx.quiet {
         let input = scene.input.as_ref().map(|i| i.frames.clone()).unwrap_or_default();
-        println!(
+        crate::outln!(
             "bench pipeline: frames {input}, {} cells, {} points per frame{}",
             scene.cvt.cells,
             scene.capture.points,
             if args.smoke { ", smoke" } else { "" }
         );
-        println!("  {}", tessera_bench::clock::machine_line());
-        println!("{b}");
+        crate::outln!("  {}", tessera_bench::clock::machine_line());
+        crate::outln!("{b}");
     }
     Ok(())
 }

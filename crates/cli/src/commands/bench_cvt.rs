@@ -47,14 +47,14 @@ pub fn run(args: &CvtArgs) -> Result<()> {
             ..Default::default()
         }
     };
-    println!("tessera bench cvt: {}, device {device}", tessera_bench::clock::machine_line());
+    crate::outln!("tessera bench cvt: {}, device {device}", tessera_bench::clock::machine_line());
     let (shapes, skipped) = cvt::shapes(&settings)?;
     for line in &skipped {
-        println!("{line}");
+        crate::outln!("{line}");
     }
-    println!("{}", CvtRow::header());
-    cvt::run(&settings, &shapes, &mut |row| println!("{row}"))?;
-    println!(
+    crate::outln!("{}", CvtRow::header());
+    cvt::run(&settings, &shapes, &mut |row| crate::outln!("{row}"))?;
+    crate::outln!(
         "mean dist: mean distance from {} surface samples to the cells' boundary surface (m)",
         settings.points
     );

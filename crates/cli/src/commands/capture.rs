@@ -118,23 +118,25 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
 pub fn print_summary(s: &Summary) {
     let (first, last) =
         (s.frames.first().copied().unwrap_or(0), s.frames.last().copied().unwrap_or(0));
-    println!(
+    crate::outln!(
         "captured {} frames ({first}..{last}) of {}, {} points each",
         s.frames.len(),
         s.source,
         s.points
     );
     if s.skipped > 0 {
-        println!("  {} frames already existed and were skipped", s.skipped);
+        crate::outln!("  {} frames already existed and were skipped", s.skipped);
     }
-    println!("  point clouds:  {}", s.clouds);
+    crate::outln!("  point clouds:  {}", s.clouds);
     if let Some(truth) = &s.truth {
-        println!(
+        crate::outln!(
             "  ground truth:  {} ({} vertices, {} triangles)",
-            truth, s.surface.0, s.surface.1
+            truth,
+            s.surface.0,
+            s.surface.1
         );
     }
-    println!("  metadata:      {}", s.metadata.display());
+    crate::outln!("  metadata:      {}", s.metadata.display());
 }
 
 /// The settings the arguments describe (frames sorted, each once).

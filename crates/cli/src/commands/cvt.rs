@@ -116,12 +116,35 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         None
     };
     let capture = CaptureSettings::default();
-    let progress = Progress::new(ctx, "cvt", frames.len() as u64, "frames");
-    for &frame in &frames {
-        let out: PathBuf = match &out_pattern {
+    let out_path = |frame: i64| -> PathBuf {
+        match &out_pattern {
             Some(p) => p.path(frame),
             None => PathBuf::from(&args.out),
-        };
+        }
+    };
+    let in_pattern = if pattern_in { Some(FramePattern::parse(&args.input)?) } else { None };
+    let in_path = |frame: i64| -> Option<PathBuf> {
+        if builtin {
+            None
+        } else {
+            Some(in_pattern.as_ref().map_or_else(|| PathBuf::from(&args.input), |p| p.path(frame)))
+        }
+    };
+    // Before anything is written: no output may replace an input.
+    for &frame in &frames {
+        if let Some(input) = in_path(frame)
+            && super::same_file(&input, &out_path(frame))
+        {
+            return Err(bad_input(format!(
+                "--out {} would overwrite the input {}: choose another output",
+                args.out,
+                input.display()
+            )));
+        }
+    }
+    let progress = Progress::new(ctx, "cvt", frames.len() as u64, "frames");
+    for &frame in &frames {
+        let out = out_path(frame);
         if args.skip_existing && out.exists() {
             progress.inc(1);
             continue;
@@ -139,11 +162,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
                 )
             }
             None => {
-                let path = if pattern_in {
-                    FramePattern::parse(&args.input)?.path(frame)
-                } else {
-                    PathBuf::from(&args.input)
-                };
+                let path = in_path(frame).unwrap_or_else(|| PathBuf::from(&args.input));
                 if !path.exists() {
                     return Err(bad_input(format!("{}: no such file", path.display())));
                 }
@@ -171,10 +190,10 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         progress.inc(1);
         if !ctx.quiet {
             for w in &frame_cells.warnings {
-                eprintln!("warning: {name}: {w}");
+                crate::errln!("warning: {name}: {w}");
             }
             let q = quality(&result.tessellation, frame_cells.shape_volume);
-            println!(
+            crate::outln!(
                 "{name}: {} cells ({} on the boundary), {} iterations, energy {:.4e}, G interior {:.5} all {:.5}, volume ratio {:.5}, {:.2} s on {} -> {}",
                 result.tessellation.len(),
                 result.eval_stats.boundary_cells,

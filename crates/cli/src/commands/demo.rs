@@ -53,7 +53,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     Scene::parse(&text, "tessera demo")?;
     let report = execute(ctx, &scene, &RunOptions::default())?;
     if !ctx.quiet {
-        println!(
+        crate::outln!(
             "demo: the built-in runner eroding under gravity while a pendulum knocks chunks off"
         );
         print_report(&report);

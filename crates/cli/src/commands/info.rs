@@ -23,7 +23,7 @@ pub struct Args {
 /// Runs `tessera info`. Prints even under `--quiet`: the information is the output.
 pub fn run(_ctx: &Context, args: Args) -> Result<()> {
     for line in describe(&args.file)? {
-        println!("{line}");
+        crate::outln!("{line}");
     }
     Ok(())
 }

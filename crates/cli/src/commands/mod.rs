@@ -109,3 +109,12 @@ mod tests {
         assert_eq!(chain_text(&err), "reading a.ply: no such file");
     }
 }
+
+/// Whether two paths name the same existing file (through links and `..`); `false` when
+/// either does not exist.
+pub fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}

@@ -84,7 +84,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     let shot = scene.load_shot_with(&mut |p| {
         bars.show(p);
         if let (true, Some(r)) = (log, &p.finished) {
-            eprintln!(
+            crate::errln!(
                 "  {:<9} {} in {:.1} s ({})",
                 r.stage.name(),
                 r.status.name(),
@@ -125,12 +125,12 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         },
     )?;
     if !ctx.quiet {
-        println!("render: {}", shot.name);
-        println!("  adapter   {}", summary.adapter);
-        println!("  simulated {total} frames in {:.2} s", summary.simulate_s);
-        println!("  rendered  {} frames in {:.2} s", summary.frames, summary.render_s);
+        crate::outln!("render: {}", shot.name);
+        crate::outln!("  adapter   {}", summary.adapter);
+        crate::outln!("  simulated {total} frames in {:.2} s", summary.simulate_s);
+        crate::outln!("  rendered  {} frames in {:.2} s", summary.frames, summary.render_s);
         if let (Some(first), Some(last)) = (written.first(), written.last()) {
-            println!("  wrote     {} .. {}", first.display(), last.display());
+            crate::outln!("  wrote     {} .. {}", first.display(), last.display());
         }
     }
     Ok(())
@@ -158,7 +158,7 @@ mod tests {
         if tessera_viewer::renderer::gpu::no_gpu_allowed()
             && tessera_viewer::renderer::GpuContext::new(&Default::default()).is_err()
         {
-            eprintln!("SKIPPED: no GPU adapter and TESSERA_ALLOW_NO_GPU=1");
+            crate::errln!("SKIPPED: no GPU adapter and TESSERA_ALLOW_NO_GPU=1");
             return;
         }
         let dir = tempfile::tempdir().unwrap();

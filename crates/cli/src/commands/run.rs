@@ -59,7 +59,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     };
     let report = execute(ctx, &scene, &options)?;
     if !ctx.quiet {
-        println!("scene {}", args.scene.display());
+        crate::outln!("scene {}", args.scene.display());
         print_report(&report);
     }
     Ok(())
@@ -77,16 +77,24 @@ pub fn execute(ctx: &Context, scene: &Scene, options: &RunOptions) -> Result<Run
 
 /// Prints the per-stage table and where the outputs are.
 pub fn print_report(r: &RunReport) {
-    println!(
+    crate::outln!(
         "  {} frames, {} cells, {} bodies, {} recorded frames, {} released",
-        r.frames, r.cells, r.bodies, r.recorded_frames, r.released
+        r.frames,
+        r.cells,
+        r.bodies,
+        r.recorded_frames,
+        r.released
     );
-    println!(
+    crate::outln!(
         "  {:<10} {:>9} {:>9} {:>7} {:>9}  detail",
-        "stage", "status", "computed", "cached", "seconds"
+        "stage",
+        "status",
+        "computed",
+        "cached",
+        "seconds"
     );
     for s in &r.stages {
-        println!(
+        crate::outln!(
             "  {:<10} {:>9} {:>9} {:>7} {:>9.2}  {}",
             s.stage.name(),
             s.status.name(),
@@ -96,12 +104,12 @@ pub fn print_report(r: &RunReport) {
             s.detail
         );
     }
-    println!("  total {:.1} s", r.seconds);
+    crate::outln!("  total {:.1} s", r.seconds);
     for w in &r.warnings {
-        eprintln!("warning: {w}");
+        crate::errln!("warning: {w}");
     }
     if !r.outputs.is_empty() {
-        println!("  outputs in {}:", r.out_dir.display());
+        crate::outln!("  outputs in {}:", r.out_dir.display());
         let mut shown = 0;
         let mut per_frame = std::collections::BTreeMap::<String, usize>::new();
         for f in &r.outputs {
@@ -111,15 +119,15 @@ pub fn print_report(r: &RunReport) {
             }) {
                 Some(p) => *per_frame.entry(p.display().to_string()).or_default() += 1,
                 None => {
-                    println!("    {}", f.display());
+                    crate::outln!("    {}", f.display());
                     shown += 1;
                 }
             }
         }
         for (dir, n) in per_frame {
-            println!("    {}/ ({n} per-frame files)", r.out_dir.join(dir).display());
+            crate::outln!("    {}/ ({n} per-frame files)", r.out_dir.join(dir).display());
         }
         let _ = shown;
     }
-    println!("  cache in {}", r.cache_dir.display());
+    crate::outln!("  cache in {}", r.cache_dir.display());
 }

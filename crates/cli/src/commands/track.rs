@@ -316,7 +316,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     write_tracks(&args.out, &record_of(&result, info.to_string()))?;
     if !ctx.quiet {
         for w in &warnings {
-            eprintln!("warning: {w}");
+            crate::errln!("warning: {w}");
         }
         let fitted: Vec<f64> = result
             .reports
@@ -326,7 +326,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
             .collect();
         let mean =
             |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
-        println!(
+        crate::outln!(
             "tracked {} frames ({} skipped) of {}: {} cells in {} patches, template frame {}",
             stamps.len(),
             result.skipped().len(),
@@ -335,15 +335,15 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
             template.patch_count(),
             found[template_index].0
         );
-        println!(
+        crate::outln!(
             "  template {:.1} s; per frame: CVT {:.2} s, fit {:.2} s; total {:.1} s",
             template_seconds,
             mean(&cvt_seconds),
             mean(&fitted),
             started.elapsed().as_secs_f64()
         );
-        println!("  tracks:   {}", args.out.display());
-        println!("  template: {}", template_file.display());
+        crate::outln!("  tracks:   {}", args.out.display());
+        crate::outln!("  template: {}", template_file.display());
     }
     Ok(())
 }
@@ -358,21 +358,23 @@ fn read_truth(dir: &Path, frames: &[FrameStamp]) -> Result<AnimatedMesh> {
 /// Prints the figures of an evaluation.
 fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
     let pct = |x: f64| 100.0 * m.fraction(x);
-    println!(
+    crate::outln!(
         "{what}: {} points x {} frames, bounding-box diagonal {:.3} m",
-        m.points, m.frames, m.diagonal
+        m.points,
+        m.frames,
+        m.diagonal
     );
-    println!("  {:<10} {:>10} {:>12}", "error", "mm", "% diagonal");
+    crate::outln!("  {:<10} {:>10} {:>12}", "error", "mm", "% diagonal");
     for (name, x) in [("mean", m.mean), ("rms", m.rms), ("p95", m.p95), ("max", m.max)] {
-        println!("  {name:<10} {:>10.2} {:>12.3}", x * 1e3, pct(x));
+        crate::outln!("  {name:<10} {:>10.2} {:>12.3}", x * 1e3, pct(x));
     }
-    println!(
+    crate::outln!(
         "  drift: mean over the last frames {:.2} mm / over frames 2-11 {:.2} mm = {:.3}",
         m.late_mean * 1e3,
         m.early_mean * 1e3,
         m.drift_ratio
     );
-    println!(
+    crate::outln!(
         "  patch-border stretch ({} cell pairs): mean {:.2} mm, p95 {:.2} mm, max {:.2} mm (cell size {:.1} mm)",
         m.border_pairs,
         m.stretch_mean * 1e3,
@@ -381,9 +383,9 @@ fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
         m.cell_size * 1e3
     );
     if curve {
-        println!("  {:>6} {:>10} {:>10} {:>10}", "frame", "mean mm", "rms mm", "max mm");
+        crate::outln!("  {:>6} {:>10} {:>10} {:>10}", "frame", "mean mm", "rms mm", "max mm");
         for i in 0..m.frame_numbers.len() {
-            println!(
+            crate::outln!(
                 "  {:>6} {:>10.2} {:>10.2} {:>10.2}",
                 m.frame_numbers[i],
                 m.frame_mean[i] * 1e3,
@@ -443,7 +445,7 @@ pub fn eval(ctx: &Context, args: EvalArgs) -> Result<()> {
     let settings = EvalSettings { points: args.points, reference, ..Default::default() };
     let m = evaluate(&record.tracks, &template, Some(&record.cell_patch), &truth, &settings)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&metrics_json(&m))?);
+        crate::outln!("{}", serde_json::to_string_pretty(&metrics_json(&m))?);
     } else if !ctx.quiet {
         print_metrics(&args.tracks.display().to_string(), &m, args.curve);
     }
@@ -477,7 +479,7 @@ pub fn bench(ctx: &Context, args: &BenchArgs) -> Result<()> {
     })?;
     progress.finish();
     if !ctx.quiet {
-        println!("bench {figures}{}", if args.smoke { " (smoke)" } else { "" });
+        crate::outln!("bench {figures}{}", if args.smoke { " (smoke)" } else { "" });
         print_metrics("accuracy", &figures.metrics, false);
     }
     Ok(())

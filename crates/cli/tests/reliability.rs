@@ -1,0 +1,82 @@
+//! Reliability of the command line (issue 18):
+//! - a failing standard output is an ordinary error, never a panic (exit 101): `tessera info
+//!   FILE > /dev/full` exits 1 with a message; `tessera info FILE | head -1` (the reader
+//!   closes the pipe early) exits 0 quietly, as Unix tools do;
+//! - `tessera cvt cap/frame.####.ply --out cap/frame.####.ply` refuses before writing
+//!   anything, and the capture is unchanged.
+
+// Helpers outside #[test] functions unwrap too: a failure there is the test failing.
+#![allow(clippy::unwrap_used)]
+
+use std::process::{Command, Stdio};
+
+/// A capture folder with a description, whose `info` prints several lines.
+fn capture(dir: &std::path::Path) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tessera"))
+        .current_dir(dir)
+        .args(["capture", "--frames", "1-2", "--points", "2000", "--out", "cap/frame.####.ply"])
+        .args(["--actor-resolution", "0.04", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn a_full_stdout_is_an_error_and_a_closed_pipe_a_quiet_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    capture(dir.path());
+    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
+        let out = Command::new(env!("CARGO_BIN_EXE_tessera"))
+            .current_dir(dir.path())
+            .args(["info", "cap"])
+            .stdout(full)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains("cannot write to standard output"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    } else {
+        eprintln!("skipped the /dev/full case: this system has no /dev/full");
+    }
+    // The reader is gone before the writer writes (the pipe is closed right after the
+    // spawn, while the command still reads its files): every write fails with EPIPE.
+    for _ in 0..5 {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tessera"))
+            .current_dir(dir.path())
+            .args(["info", "cap"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{err}");
+        assert!(err.is_empty(), "a closed pipe is no error: {err}");
+    }
+}
+
+#[test]
+fn cvt_refuses_to_overwrite_its_input() {
+    let dir = tempfile::tempdir().unwrap();
+    capture(dir.path());
+    let before = std::fs::read(dir.path().join("cap/frame.0001.ply")).unwrap();
+    for out in ["cap/frame.####.ply", "cap/../cap/frame.####.ply"] {
+        let run = Command::new(env!("CARGO_BIN_EXE_tessera"))
+            .current_dir(dir.path())
+            .args(["cvt", "cap/frame.####.ply", "--cells", "100", "--out", out])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{err}");
+        assert!(err.contains("would overwrite the input"), "{err}");
+    }
+    let single = Command::new(env!("CARGO_BIN_EXE_tessera"))
+        .current_dir(dir.path())
+        .args(["cvt", "cap/frame.0002.ply", "--cells", "100", "--out", "cap/frame.0002.ply"])
+        .output()
+        .unwrap();
+    assert_eq!(single.status.code(), Some(2));
+    assert_eq!(std::fs::read(dir.path().join("cap/frame.0001.ply")).unwrap(), before);
+}
