@@ -68,7 +68,7 @@ pub use frame::{FrameCells, FrameSurface, tessellate_surface};
 pub use optimize::{IterationReport, optimize};
 pub use settings::{
     CvtSettings, Device, GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings, Method,
-    OptimizeSettings, VoronoiSettings,
+    OptimizeSettings, STALL_WINDOW, VoronoiSettings,
 };
 pub use shape::{Shape, ShapeReport, ShapeSettings};
 pub use tessellate::{

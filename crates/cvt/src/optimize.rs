@@ -15,6 +15,7 @@ use glam::DVec3;
 
 use crate::CvtError;
 use crate::evaluate::{Evaluation, Evaluator};
+use crate::settings::STALL_WINDOW;
 pub use crate::settings::{Method, OptimizeSettings};
 
 /// What one iteration reached, reported through the callback.
@@ -205,6 +206,14 @@ pub fn optimize(
         };
         callback(&report);
         history.push(report);
+        // Converged: the last STALL_WINDOW iterations together gained almost nothing.
+        if settings.stall_tolerance > 0.0
+            && let Some(before) =
+                history.len().checked_sub(STALL_WINDOW + 1).map(|k| history[k].energy)
+            && before - current.energy <= settings.stall_tolerance * current.energy.abs()
+        {
+            break;
+        }
     }
     Ok(history)
 }

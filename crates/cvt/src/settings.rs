@@ -47,8 +47,10 @@ pub struct CvtSettings {
     pub optimizer: OptimizeSettings,
     /// Per-cell computation settings (`[voronoi]`).
     pub voronoi: VoronoiSettings,
-    /// Most cells accepted, a guard against typing mistakes, [`MIN_CELLS`] to
-    /// [`MAX_CELLS_LIMIT`]. Default 10 000 000.
+    /// Most cells accepted, a guard against typing mistakes and runs that cannot fit in
+    /// memory, [`MIN_CELLS`] to [`MAX_CELLS_LIMIT`]. Default 1 000 000: a CVT takes about 7 KB
+    /// of memory per cell (measured: 100 000 cells of the runner, 0.69 GB peak), so a million
+    /// cells need about 7 GB; raise it on a machine that has the memory.
     pub max_cells: usize,
     /// Where the energy and gradient are evaluated: `cpu`, `gpu` or `auto`. Default
     /// [`Device::Cpu`].
@@ -65,7 +67,7 @@ impl Default for CvtSettings {
             seed: 1,
             optimizer: OptimizeSettings::default(),
             voronoi: VoronoiSettings::default(),
-            max_cells: 10_000_000,
+            max_cells: 1_000_000,
             device: Device::Cpu,
             gpu: GpuSettings::default(),
         }
@@ -102,7 +104,12 @@ impl CvtSettings {
             return Err(invalid("max_cells", self.max_cells, "must be between 10 and 100 000 000"));
         }
         if !(MIN_CELLS..=self.max_cells).contains(&self.cells) {
-            return Err(invalid("cells", self.cells, "must be between 10 and max_cells"));
+            return Err(invalid(
+                "cells",
+                self.cells,
+                "must be between 10 and max_cells (default 1 000 000; a CVT needs about 7 KB of \
+                 memory per cell)",
+            ));
         }
         self.optimizer.validate()?;
         self.voronoi.validate()?;
@@ -151,7 +158,16 @@ pub struct OptimizeSettings {
     /// Stop early when the gradient norm falls below this fraction of its first value,
     /// dimensionless, at least 0. Default 0 (never stop early).
     pub relative_tolerance: f64,
+    /// Stop once converged: when the energy fell by less than this fraction of itself over
+    /// the last [`STALL_WINDOW`] iterations, dimensionless, 0 to 0.01. Default 1e-7: a run
+    /// far longer than needed stops where more iterations would not change the energy's
+    /// first six digits (on the runner, 5000 cells still gain 1e-5 per 10 iterations at
+    /// iteration 400, so 10 or 50 iterations never stop early); 0 never stops.
+    pub stall_tolerance: f64,
 }
+
+/// The iterations over which [`OptimizeSettings::stall_tolerance`] measures progress.
+pub const STALL_WINDOW: usize = 10;
 
 impl Default for OptimizeSettings {
     fn default() -> Self {
@@ -160,6 +176,7 @@ impl Default for OptimizeSettings {
             iterations: 10,
             history: 7,
             relative_tolerance: 0.0,
+            stall_tolerance: 1e-7,
         }
     }
 }
@@ -181,6 +198,10 @@ impl OptimizeSettings {
         if !(t.is_finite() && t >= 0.0) {
             return Err(invalid("optimizer.relative_tolerance", t, "must be a number >= 0"));
         }
+        let t = self.stall_tolerance;
+        if !(0.0..=0.01).contains(&t) {
+            return Err(invalid("optimizer.stall_tolerance", t, "must be between 0 and 0.01"));
+        }
         Ok(())
     }
 }
@@ -196,6 +217,7 @@ impl Walk for OptimizeSettings {
         count_of(v, "iterations", &mut self.iterations, 0..=200);
         count_of(v, "history", &mut self.history, 1..=20);
         v.number("relative_tolerance", &mut self.relative_tolerance, 0.0..=0.1, "");
+        v.number("stall_tolerance", &mut self.stall_tolerance, 0.0..=0.01, "");
     }
 }
 

@@ -53,9 +53,10 @@ pub struct ShapeSettings {
     /// Most voxels along the longest axis of the bounding box when `voxel_size` is automatic.
     /// Default 160.
     pub max_voxels_per_axis: usize,
-    /// Repair: merge vertices closer than this (metres) before checking that the mesh is
-    /// closed, as files split along UV seams need (OBJ, glTF). Default 0: no merging, an open
-    /// mesh is an error.
+    /// Repair: merge vertices closer than this (metres, at most [`WELD_LIMIT`] times the
+    /// bounding box's diagonal, so that a small part keeps its vertices apart) before checking
+    /// that the mesh is closed, as files split along UV seams need (OBJ, glTF). 0 or more;
+    /// default 0: no merging, an open mesh is an error.
     pub weld_tolerance: f32,
 }
 
@@ -64,6 +65,9 @@ impl Default for ShapeSettings {
         ShapeSettings { voxel_size: 0.0, max_voxels_per_axis: 160, weld_tolerance: 0.0 }
     }
 }
+
+/// The largest weld tolerance as a fraction of the mesh's bounding-box diagonal.
+pub const WELD_LIMIT: f32 = 1e-4;
 
 /// Counts of what [`Shape::from_mesh`] did to the input.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -193,10 +197,21 @@ impl Shape {
                 reason: "must be 0 (automatic) or a positive length",
             });
         }
+        let weld = settings.weld_tolerance;
+        if !(weld.is_finite() && weld >= 0.0) {
+            return Err(CvtError::InvalidSetting {
+                name: "weld_tolerance",
+                value: weld.to_string(),
+                reason: "must be 0 (no merging) or a positive length",
+            });
+        }
+        // A length, but never more than a ten-thousandth of the mesh's size: a tolerance meant
+        // for a metre-sized figure must not merge the corners of a micrometre-sized part.
+        let weld = weld.min(WELD_LIMIT * mesh.aabb().size().length());
         let mut report = ShapeReport::default();
         let welded;
-        let mesh = if settings.weld_tolerance > 0.0 {
-            welded = mesh.merge_by_position(settings.weld_tolerance).0;
+        let mesh = if weld > 0.0 {
+            welded = mesh.merge_by_position(weld).0;
             report.welded_vertices = mesh.positions.len() - welded.positions.len();
             &welded
         } else {

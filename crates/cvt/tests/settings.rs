@@ -19,6 +19,7 @@ fn changed() -> Vec<CvtSettings> {
             iterations: 33,
             history: 4,
             relative_tolerance: 0.01,
+            stall_tolerance: 1e-5,
         },
         voronoi: VoronoiSettings { sites_per_bucket: 4.5, initial_box: 2.25 },
         max_cells: 50_000,
@@ -113,6 +114,10 @@ fn a_bad_value_names_its_key() {
         (
             opt(OptimizeSettings { relative_tolerance: f64::NAN, ..Default::default() }),
             "optimizer.relative_tolerance",
+        ),
+        (
+            opt(OptimizeSettings { stall_tolerance: 0.5, ..Default::default() }),
+            "optimizer.stall_tolerance",
         ),
         (
             vor(VoronoiSettings { sites_per_bucket: 0.0, ..Default::default() }),

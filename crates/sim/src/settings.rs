@@ -152,7 +152,9 @@ impl Walk for CollisionSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimSettings {
-    /// Simulation rate, steps per second, above 0 (default 60).
+    /// Simulation rate, steps per second, 10 to 1000 (default 60). Slower rates would not
+    /// resolve the recall's spring or a capture's frames; faster ones only make a shot take
+    /// longer (every second of animation costs `step_hz` steps).
     pub step_hz: f64,
     /// Solver substeps per step, 1 to 64 (rapier's `num_solver_iterations`, default 4). More
     /// substeps give stiffer piles and joints; the cost of the contact solve grows with them, but a pile
@@ -282,6 +284,11 @@ fn check(
     if ok { Ok(()) } else { Err(SimError::BadSetting { name, value: value.to_string(), expected }) }
 }
 
+/// Slowest simulation rate accepted, steps per second.
+pub const MIN_STEP_HZ: f64 = 10.0;
+/// Fastest simulation rate accepted, steps per second.
+pub const MAX_STEP_HZ: f64 = 1000.0;
+
 impl SimSettings {
     /// Checks every field against its range.
     ///
@@ -290,10 +297,10 @@ impl SimSettings {
     /// (`recall.stiffness_hz`, `ground.friction`).
     pub fn validate(&self) -> Result<(), SimError> {
         check(
-            self.step_hz.is_finite() && self.step_hz > 0.0,
+            (MIN_STEP_HZ..=MAX_STEP_HZ).contains(&self.step_hz),
             "step_hz",
             self.step_hz,
-            "a positive rate",
+            "10 to 1000 steps per second",
         )?;
         check((1..=64).contains(&self.substeps), "substeps", self.substeps, "1 to 64")?;
         check(self.gravity.is_finite(), "gravity", self.gravity, "finite")?;

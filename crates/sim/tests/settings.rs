@@ -135,6 +135,10 @@ fn a_bad_value_names_its_key() {
     let d = SimSettings::default;
     let cases: Vec<(SimSettings, &str)> = vec![
         (SimSettings { step_hz: 0.0, ..d() }, "step_hz"),
+        // Issue 18: 1e-9 gave a one-frame animation, 1e9 simulated for minutes.
+        (SimSettings { step_hz: 1e-9, ..d() }, "step_hz"),
+        (SimSettings { step_hz: 1e9, ..d() }, "step_hz"),
+        (SimSettings { step_hz: 9.9, ..d() }, "step_hz"),
         (SimSettings { substeps: 0, ..d() }, "substeps"),
         (SimSettings { gravity: Vec3::NAN, ..d() }, "gravity"),
         (SimSettings { threads: 5000, ..d() }, "threads"),
