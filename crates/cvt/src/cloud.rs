@@ -53,7 +53,14 @@ impl Shape {
             }
             other => CvtError::Surface(other.to_string()),
         })?;
-        let shape = Shape::from_mesh(&rec.mesh, &settings.shape)?;
+        // The reconstruction is indexed and closed already: welding it would only merge the
+        // vertices that marching tetrahedra places a hair apart where the surface passes
+        // near a grid node, folding two sheets onto one edge (issue 18: frame 6 of a 200 000
+        // point capture, after `tessera cvt --weld 1e-6`).
+        let shape = Shape::from_mesh(
+            &rec.mesh,
+            &ShapeSettings { weld_tolerance: 0.0, ..settings.shape.clone() },
+        )?;
         Ok((shape, CloudReport { warnings: rec.warnings, stats: rec.stats }))
     }
 }
