@@ -1,7 +1,9 @@
 //! The one error type of every reader and writer in this crate.
 
 use std::fmt;
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::Read as _;
+use std::path::{Path, PathBuf};
 
 /// Where in a file something went wrong.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,9 +54,23 @@ pub enum IoError {
         #[source]
         source: std::io::Error,
     },
+    /// The path is not a regular file (a directory, a FIFO, a device such as `/dev/zero`, a
+    /// socket): readers only read regular files, whose end they can know. Give the path of a
+    /// file.
+    #[error("{}: not a regular file ({kind}); give the path of a file", path.display())]
+    NotAFile {
+        /// The path.
+        path: PathBuf,
+        /// What it is instead ("a directory", "a FIFO", "a character device", ...).
+        kind: &'static str,
+    },
     /// The file's extension names no format this crate reads or writes. Rename the file or
     /// convert it to PLY, OBJ, OFF, glTF or GLB.
-    #[error("{}: unsupported file type '{extension}' (expected {expected})", path.display())]
+    #[error(
+        "{}: unsupported file type {} (expected {expected})",
+        path.display(),
+        excerpt(extension)
+    )]
     UnsupportedFormat {
         /// The file.
         path: PathBuf,
@@ -76,7 +92,11 @@ pub enum IoError {
     /// A PLY property has a type that is not one of char, uchar, short, ushort, int, uint,
     /// float, double (or int8 ... float64). Convert the file with a tool that writes standard
     /// PLY.
-    #[error("{}: unknown PLY property type '{type_name}' at {location}", path.display())]
+    #[error(
+        "{}: unknown PLY property type {} at {location}",
+        path.display(),
+        excerpt(type_name)
+    )]
     UnknownPropertyType {
         /// The file.
         path: PathBuf,
@@ -185,7 +205,7 @@ pub enum IoError {
     },
     /// A required element or property is missing (a PLY without `vertex`, a mesh without
     /// faces, vertices without `x`).
-    #[error("{}: {what} is missing", path.display())]
+    #[error("{}: missing {what}", path.display())]
     Missing {
         /// The file.
         path: PathBuf,
@@ -219,7 +239,11 @@ pub enum IoError {
         message: String,
     },
     /// No animation clip has this name or index. The message lists the clips there are.
-    #[error("{}: no animation clip '{requested}'; the clips are: {available}", path.display())]
+    #[error(
+        "{}: no animation clip {}; the clips are: {available}",
+        path.display(),
+        excerpt(requested)
+    )]
     UnknownClip {
         /// The file.
         path: PathBuf,
@@ -230,7 +254,7 @@ pub enum IoError {
     },
     /// A frame pattern could not be understood. Use `name.####.ply`, `name.%04d.ply`,
     /// `name.$F4.ply`, a comma-separated list of files, or a directory.
-    #[error("bad frame pattern '{pattern}': {message}")]
+    #[error("bad frame pattern {}: {message}", excerpt(pattern))]
     FramePattern {
         /// The pattern as given.
         pattern: String,
@@ -239,7 +263,7 @@ pub enum IoError {
     },
     /// A frame specification could not be understood. Use `1-240`, `1-240x2`, `1,5,9`, or a
     /// mix such as `1-10,20`.
-    #[error("bad frame specification '{spec}': {message}")]
+    #[error("bad frame specification {}: {message}", excerpt(spec))]
     FrameSpec {
         /// The specification as given.
         spec: String,
@@ -247,7 +271,7 @@ pub enum IoError {
         message: String,
     },
     /// A frame specification or a sequence holds no frame.
-    #[error("no frames in '{what}': {message}")]
+    #[error("no frames in {}: {message}", excerpt(what))]
     EmptyFrames {
         /// The specification, pattern or directory.
         what: String,
@@ -284,6 +308,7 @@ impl IoError {
         match self {
             IoError::Read { path, .. }
             | IoError::Write { path, .. }
+            | IoError::NotAFile { path, .. }
             | IoError::UnsupportedFormat { path, .. }
             | IoError::Header { path, .. }
             | IoError::UnknownPropertyType { path, .. }
@@ -305,13 +330,122 @@ impl IoError {
     }
 }
 
-/// Reads a whole file, naming it in the error.
-pub(crate) fn read_file(path: &std::path::Path) -> Result<Vec<u8>, IoError> {
-    std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })
+/// Opens a file for reading, naming it in the error, and refuses what is not a regular file:
+/// a directory, a FIFO (opening one waits for a writer), a device such as `/dev/zero` (read
+/// until memory runs out) or a socket. Every reader of this crate opens files through here.
+pub(crate) fn open_regular(path: &Path) -> Result<(File, u64), IoError> {
+    let read_err = |source| IoError::Read { path: path.to_path_buf(), source };
+    // Checked before opening, so that a FIFO is refused rather than waited on, and again on
+    // the open file, in case the path changed in between.
+    let check = |meta: &std::fs::Metadata| match file_kind(meta) {
+        None => Ok(meta.len()),
+        Some(kind) => Err(IoError::NotAFile { path: path.to_path_buf(), kind }),
+    };
+    check(&std::fs::metadata(path).map_err(read_err)?)?;
+    let file = File::open(path).map_err(read_err)?;
+    let len = check(&file.metadata().map_err(read_err)?)?;
+    Ok((file, len))
+}
+
+/// What a path is when it is not a regular file, `None` for a regular file.
+fn file_kind(meta: &std::fs::Metadata) -> Option<&'static str> {
+    let ty = meta.file_type();
+    if ty.is_file() {
+        return None;
+    }
+    if ty.is_dir() {
+        return Some("a directory");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt as _;
+        if ty.is_fifo() {
+            return Some("a FIFO");
+        }
+        if ty.is_char_device() {
+            return Some("a character device");
+        }
+        if ty.is_block_device() {
+            return Some("a block device");
+        }
+        if ty.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("not a file")
+}
+
+/// Reads a whole regular file (see [`open_regular`]), naming it in the error.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, IoError> {
+    let (mut file, len) = open_regular(path)?;
+    let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0).saturating_add(1));
+    file.read_to_end(&mut bytes)
+        .map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
+    Ok(bytes)
 }
 
 /// Writes a whole file, naming it in the error.
-pub(crate) fn write_file(path: &std::path::Path, bytes: &[u8]) -> Result<(), IoError> {
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     std::fs::write(path, bytes)
         .map_err(|source| IoError::Write { path: path.to_path_buf(), source })
+}
+
+/// Most characters of the input an error message quotes (after escaping).
+pub(crate) const EXCERPT_CHARS: usize = 40;
+
+/// Text from the input as an error message quotes it: see [`excerpt_bytes`].
+pub(crate) fn excerpt(text: &str) -> String {
+    excerpt_bytes(text.as_bytes())
+}
+
+/// Bytes from the input as an error message quotes them: in single quotes, control and other
+/// unprintable characters escaped (`\n`, `\u{0}`), bytes that are not UTF-8 as `\xNN` (and
+/// the replacement character of a lossy decoding as `\u{fffd}`), and
+/// cut after [`EXCERPT_CHARS`] characters with the number of bytes left out, so that garbage
+/// or a megabyte-long value gives a short, readable message.
+pub(crate) fn excerpt_bytes(bytes: &[u8]) -> String {
+    let mut out = String::from("'");
+    let (mut shown, mut consumed) = (0, 0);
+    for chunk in bytes.utf8_chunks() {
+        // U+FFFD is what a lossy decoding put for bytes that were not UTF-8: escaped too.
+        let escape = |c: char| match c {
+            '\u{fffd}' => c.escape_unicode().to_string(),
+            _ => c.escape_debug().to_string(),
+        };
+        let valid = chunk.valid().chars().map(|c| (c.len_utf8(), escape(c)));
+        let invalid = chunk.invalid().iter().map(|b| (1, format!("\\x{b:02x}")));
+        for (len, piece) in valid.chain(invalid) {
+            let n = piece.chars().count();
+            if shown + n > EXCERPT_CHARS {
+                return format!("{out}'... ({} more bytes)", bytes.len() - consumed);
+            }
+            out.push_str(&piece);
+            shown += n;
+            consumed += len;
+        }
+    }
+    out.push('\'');
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn excerpts_are_short_escaped_and_say_what_is_left_out() {
+        assert_eq!(excerpt("OFX"), "'OFX'");
+        assert_eq!(excerpt("a\nb\0"), "'a\\nb\\0'");
+        assert_eq!(excerpt_bytes(b"\xff\xfeOFF"), "'\\xff\\xfeOFF'");
+        let long = "x".repeat(1 << 20);
+        let e = excerpt(&long);
+        assert_eq!(
+            e,
+            format!("'{}'... ({} more bytes)", "x".repeat(EXCERPT_CHARS), (1 << 20) - 40)
+        );
+        let garbage: Vec<u8> = (0..100u8).map(|i| i.wrapping_mul(37) | 0x80).collect();
+        let e = excerpt_bytes(&garbage);
+        assert!(e.chars().count() < 70 && !e.chars().any(char::is_control), "{e}");
+        assert!(e.ends_with("more bytes)"), "{e}");
+    }
 }

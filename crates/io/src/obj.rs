@@ -12,7 +12,7 @@ use std::path::Path;
 use glam::Vec3;
 use tessera_core::{PointCloud, TriMesh};
 
-use crate::error::{IoError, Location, read_file, write_file};
+use crate::error::{IoError, Location, excerpt, read_file, write_file};
 
 /// Reads an OBJ file as a triangle mesh (every object and group concatenated, polygons
 /// triangulated). As `tobj` does it, vertices are numbered in the order faces first use them,
@@ -80,7 +80,7 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
                                 element: what.into(),
                                 index,
                                 property: "coordinates".into(),
-                                message: format!("'{w}' is not a number"),
+                                message: format!("{} is not a number", excerpt(w)),
                             });
                         }
                     }
@@ -95,6 +95,8 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
                         message: format!("{} numbers, expected x y z", values.len()),
                     });
                 }
+                // What an error shows: the coordinates (and w), not a whole overlong line.
+                let shown = &values[..values.len().min(4)];
                 // `v x y z w` divides by w (as tobj does); `v x y z r g b` carries a colour.
                 let w = if what == "vertex" && values.len() == 4 { values[3] } else { 1.0 };
                 let v = [values[0] / w, values[1] / w, values[2] / w];
@@ -104,7 +106,7 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
                         location: Location::Line(l + 1),
                         element: what.into(),
                         index,
-                        value: format!("{values:?}"),
+                        value: format!("{shown:?}"),
                     });
                 }
                 let v = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
@@ -114,7 +116,7 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
                         location: Location::Line(l + 1),
                         element: what.into(),
                         index,
-                        value: format!("{values:?} (out of the f32 range)"),
+                        value: format!("{shown:?} (out of the f32 range)"),
                     });
                 }
                 if what == "vertex" { positions.push(v) } else { normals.push(v) }
@@ -125,7 +127,9 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
                 // texture and normal indices that reach before the first one, so every
                 // component is checked here.
                 let counts = [positions.len() as i64, texcoords, normals.len() as i64];
+                let mut corners = 0;
                 for w in words {
+                    corners += 1;
                     for (k, part) in w.split('/').enumerate().take(3) {
                         if part.is_empty() {
                             continue;
@@ -139,6 +143,17 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
                             pending[k] = Some((l + 1, faces, resolved));
                         }
                     }
+                }
+                // tobj reads an `f` line of one or two corners as a point or a line, which
+                // the mesh would silently lose (and a file of them would read as a point
+                // cloud); OBJ writes those as `p` and `l` lines.
+                if corners < 3 {
+                    return Err(IoError::DegenerateFace {
+                        path: path.to_path_buf(),
+                        location: Location::Line(l + 1),
+                        face: faces,
+                        corners,
+                    });
                 }
                 faces += 1;
             }
@@ -156,7 +171,7 @@ fn prescan(bytes: &[u8], path: &Path) -> Result<Scan, IoError> {
     if positions.is_empty() {
         return Err(IoError::Missing {
             path: path.to_path_buf(),
-            what: "vertices ('v' lines): this is not an OBJ mesh".into(),
+            what: "vertices ('v x y z' lines): this is not an OBJ file".into(),
         });
     }
     Ok(Scan { positions, normals })

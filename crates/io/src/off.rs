@@ -11,7 +11,7 @@ use std::path::Path;
 use glam::Vec3;
 use tessera_core::{PointCloud, TriMesh};
 
-use crate::error::{IoError, Location, read_file, write_file};
+use crate::error::{IoError, Location, excerpt, read_file, write_file};
 
 /// What an OFF file holds.
 struct OffData {
@@ -71,7 +71,10 @@ fn parse(bytes: &[u8], path: &Path) -> Result<OffData, IoError> {
     let mut words = first.split_whitespace();
     let keyword = words.next().unwrap_or("");
     let Some(prefix) = keyword.strip_suffix("OFF") else {
-        return Err(header_err(l0, format!("expected 'OFF', 'COFF' or 'NOFF', found '{keyword}'")));
+        return Err(header_err(
+            l0,
+            format!("expected 'OFF', 'COFF' or 'NOFF', found {}", excerpt(keyword)),
+        ));
     };
     let mut has_color = false;
     let mut has_normal = false;
@@ -90,7 +93,7 @@ fn parse(bytes: &[u8], path: &Path) -> Result<OffData, IoError> {
         } else {
             return Err(header_err(
                 l0,
-                format!("'{keyword}' files (4D or n-dimensional OFF) are not supported"),
+                format!("{} files (4D or n-dimensional OFF) are not supported", excerpt(keyword)),
             ));
         }
     }
@@ -139,7 +142,7 @@ fn parse(bytes: &[u8], path: &Path) -> Result<OffData, IoError> {
         let num = |k: usize, what: &str| -> Result<f32, IoError> {
             let s = w.get(k).ok_or_else(|| bad(l, "vertex", v, what, "missing".into()))?;
             s.parse::<f32>()
-                .map_err(|_| bad(l, "vertex", v, what, format!("'{s}' is not a number")))
+                .map_err(|_| bad(l, "vertex", v, what, format!("{} is not a number", excerpt(s))))
         };
         let pos = Vec3::new(num(0, "x")?, num(1, "y")?, num(2, "z")?);
         if !pos.is_finite() {
@@ -165,9 +168,9 @@ fn parse(bytes: &[u8], path: &Path) -> Result<OffData, IoError> {
                 return Err(bad(l, "vertex", v, "color", "expected 3 or 4 colour values".into()));
             }
             for (ch, s) in c.iter_mut().zip(rest.iter().take(4)) {
-                let x: f32 = s
-                    .parse()
-                    .map_err(|_| bad(l, "vertex", v, "color", format!("'{s}' is not a number")))?;
+                let x: f32 = s.parse().map_err(|_| {
+                    bad(l, "vertex", v, "color", format!("{} is not a number", excerpt(s)))
+                })?;
                 let x = if float { x * 255.0 } else { x };
                 *ch = x.round().clamp(0.0, 255.0) as u8;
             }
@@ -198,7 +201,7 @@ fn parse(bytes: &[u8], path: &Path) -> Result<OffData, IoError> {
                 bad(l, "face", f, "vertex_indices", format!("expected {n} vertex indices"))
             })?;
             let i: i64 = s.parse().map_err(|_| {
-                bad(l, "face", f, "vertex_indices", format!("'{s}' is not an index"))
+                bad(l, "face", f, "vertex_indices", format!("{} is not an index", excerpt(s)))
             })?;
             if i < 0 || i as usize >= nv {
                 return Err(IoError::IndexOutOfRange {
@@ -217,7 +220,7 @@ fn parse(bytes: &[u8], path: &Path) -> Result<OffData, IoError> {
         return Err(IoError::TrailingData {
             path: p(),
             location: Location::Line(l),
-            message: format!("'{text}' after the {nf} faces the header announces"),
+            message: format!("{} after the {nf} faces the header announces", excerpt(&text)),
         });
     }
     Ok(OffData {

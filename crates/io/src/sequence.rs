@@ -10,7 +10,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::IoError;
+use crate::error::{IoError, excerpt};
 
 /// Which token a pattern was written with (kept so that it can be printed back as given).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -204,8 +204,10 @@ impl FrameSpec {
             }
             let (range, step) = match item.split_once(['x', 'X', ':']) {
                 Some((r, s)) => {
-                    let step: i64 =
-                        s.trim().parse().map_err(|_| bad(format!("step '{s}' is not a number")))?;
+                    let step: i64 = s
+                        .trim()
+                        .parse()
+                        .map_err(|_| bad(format!("step {} is not a number", excerpt(s))))?;
                     if step <= 0 {
                         return Err(bad(format!("step {step} must be positive")));
                     }
@@ -214,7 +216,10 @@ impl FrameSpec {
                 None => (item, 1),
             };
             let (a, b) = split_range(range).ok_or_else(|| {
-                bad(format!("'{item}' is not a frame, a range A-B, or a range with a step A-BxN"))
+                bad(format!(
+                    "{} is not a frame, a range A-B, or a range with a step A-BxN",
+                    excerpt(item)
+                ))
             })?;
             if a > b {
                 return Err(IoError::EmptyFrames {

@@ -6,7 +6,7 @@ use super::types::{
     PlyColumn, PlyData, PlyElement, PlyElementDef, PlyFile, PlyFormat, PlyHeader, PlyList,
     PlyProperty, PlyPropertyDef, PropertyKind, ScalarType, each_column,
 };
-use crate::error::{IoError, Location};
+use crate::error::{IoError, Location, excerpt, excerpt_bytes};
 
 /// One of the eight PLY scalar types as a Rust type.
 pub(crate) trait Scalar: Copy + std::fmt::Display + std::str::FromStr {
@@ -97,9 +97,9 @@ pub(crate) fn parse_header(bytes: &[u8], path: &Path) -> Result<PlyHeader, IoErr
                         return Err(bad(
                             line_no,
                             format!(
-                                "unknown format '{}' (expected ascii, binary_little_endian or \
+                                "unknown format {} (expected ascii, binary_little_endian or \
                                  binary_big_endian)",
-                                other.unwrap_or("")
+                                excerpt(other.unwrap_or(""))
                             ),
                         ));
                     }
@@ -116,7 +116,10 @@ pub(crate) fn parse_header(bytes: &[u8], path: &Path) -> Result<PlyHeader, IoErr
                     return Err(bad(line_no, "expected 'element NAME COUNT'".into()));
                 };
                 let Ok(count) = count.parse::<usize>() else {
-                    return Err(bad(line_no, format!("element count '{count}' is not a number")));
+                    return Err(bad(
+                        line_no,
+                        format!("element count {} is not a number", excerpt(count)),
+                    ));
                 };
                 elements.push(PlyElementDef { name: name.to_string(), count, properties: vec![] });
             }
@@ -158,7 +161,7 @@ pub(crate) fn parse_header(bytes: &[u8], path: &Path) -> Result<PlyHeader, IoErr
             }
             "end_header" => break,
             other => {
-                return Err(bad(line_no, format!("unknown header keyword '{other}'")));
+                return Err(bad(line_no, format!("unknown header keyword {}", excerpt(other))));
             }
         }
     }
@@ -187,7 +190,7 @@ pub(crate) fn read_body(bytes: &[u8], header: &PlyHeader, path: &Path) -> Result
                 return Err(IoError::TrailingData {
                     path: path.to_path_buf(),
                     location: Location::Line(line),
-                    message: format!("'{}'", String::from_utf8_lossy(tok)),
+                    message: excerpt_bytes(tok),
                 });
             }
         }
@@ -276,7 +279,7 @@ fn push_token(col: &mut PlyColumn, tok: &[u8]) -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err(format!("'{}' is not a valid {}", String::from_utf8_lossy(tok), ty.ply_name()))
+        Err(format!("{} is not a valid {}", excerpt_bytes(tok), ty.ply_name()))
     }
 }
 
@@ -361,7 +364,7 @@ fn parse_list_count(tok: &[u8], ty: ScalarType) -> Result<usize, String> {
     push_token(&mut col, tok)?;
     match col.get_i64(0) {
         Some(n) if n >= 0 => Ok(n as usize),
-        _ => Err(format!("list length '{}' is negative", String::from_utf8_lossy(tok))),
+        _ => Err(format!("list length {} is negative", excerpt_bytes(tok))),
     }
 }
 
@@ -600,7 +603,7 @@ pub(crate) fn locate(bytes: &[u8], header: &PlyHeader, element: usize, row: usiz
 pub(crate) fn read_header_from_file(path: &Path) -> Result<PlyHeader, IoError> {
     use std::io::BufRead;
     let read_err = |source| IoError::Read { path: path.to_path_buf(), source };
-    let file = std::fs::File::open(path).map_err(read_err)?;
+    let (file, _) = crate::error::open_regular(path)?;
     let mut reader = std::io::BufReader::new(file);
     let mut buf = Vec::new();
     // A header larger than this is not a PLY header anyone wrote on purpose.
