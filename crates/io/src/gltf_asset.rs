@@ -16,15 +16,22 @@
 //!   specification says, a skinned mesh ignores its own node's transform.
 //!
 //! Morph targets are not applied.
+//!
+//! Reading is strict where a lenient reader would be silently wrong or unsafe: every accessor
+//! is checked against its buffer view and buffer before it is read (type, count, stride,
+//! bounds), so one that overruns is an error naming it rather than a shorter mesh; buffers in
+//! external files are read only from the glTF file's folder (a URI that leads out of it,
+//! absolute or through `..` or a symbolic link, is an error) and only from regular files.
 
-use std::path::{Path, PathBuf};
+use std::path::{Component, Path, PathBuf};
 
 use glam::{Mat4, Quat, Vec3, Vec4};
+use gltf::accessor::{DataType, Dimensions};
 use gltf::animation::{Interpolation, Property};
-use gltf::mesh::Mode;
+use gltf::mesh::{Mode, Semantic};
 use tessera_core::TriMesh;
 
-use crate::error::{IoError, read_file};
+use crate::error::{IoError, excerpt, read_file};
 
 /// One animation clip of an asset.
 #[derive(Debug, Clone, PartialEq)]
@@ -147,11 +154,14 @@ impl GltfAsset {
     }
 
     fn load(bytes: &[u8], path: &Path, base: Option<&Path>) -> Result<GltfAsset, IoError> {
-        let gltf::Gltf { document, blob } =
-            gltf::Gltf::from_slice(bytes).map_err(|e| gltf_err(path, e.to_string()))?;
-        let buffers = gltf::import_buffers(&document, base, blob)
-            .map_err(|e| gltf_err(path, format!("cannot load its buffers: {e}")))?;
-        let data = |b: gltf::Buffer<'_>| buffers.get(b.index()).map(|d| d.0.as_slice());
+        let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(bytes)
+            .map_err(|e| gltf_err(path, e.to_string()))?;
+        let json = document.into_json();
+        check_before_validation(&json, path)?;
+        let document =
+            gltf::Document::from_json(json).map_err(|e| gltf_err(path, e.to_string()))?;
+        let buffers = load_buffers(&document, blob, path, base)?;
+        let data = |b: gltf::Buffer<'_>| buffers.get(b.index()).map(Vec::as_slice);
 
         let node_count = document.nodes().len();
         let mut nodes = Vec::with_capacity(node_count);
@@ -185,8 +195,23 @@ impl GltfAsset {
         for skin in document.skins() {
             let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
             let reader = skin.reader(data);
-            let mut inverse_bind: Vec<Mat4> = match reader.read_inverse_bind_matrices() {
-                Some(iter) => iter.map(|m| Mat4::from_cols_array_2d(&m)).collect(),
+            let mut inverse_bind: Vec<Mat4> = match skin.inverse_bind_matrices() {
+                Some(acc) => {
+                    let what = format!("inverse bind matrices of skin {}", skin.index());
+                    check_accessor(
+                        &acc,
+                        &buffers,
+                        &[DataType::F32],
+                        Dimensions::Mat4,
+                        &what,
+                        path,
+                    )?;
+                    reader
+                        .read_inverse_bind_matrices()
+                        .ok_or_else(|| unreadable(path, &acc, &what))?
+                        .map(|m| Mat4::from_cols_array_2d(&m))
+                        .collect()
+                }
                 None => vec![Mat4::IDENTITY; joints.len()],
             };
             if inverse_bind.len() < joints.len() {
@@ -224,7 +249,15 @@ impl GltfAsset {
             if let Some(mesh) = node.mesh() {
                 let skin = node.skin().map(|s| s.index());
                 for prim in mesh.primitives() {
-                    let p = load_primitive(prim, n, skin, &skins, data, path, vertex_total)?;
+                    let p = load_primitive(
+                        prim,
+                        n,
+                        skin,
+                        &skins,
+                        (data, &buffers),
+                        path,
+                        vertex_total,
+                    )?;
                     vertex_total += p.positions.len();
                     primitives.push(p);
                 }
@@ -246,10 +279,34 @@ impl GltfAsset {
                 };
                 let reader = ch.reader(data);
                 let where_ = || format!("animation {} channel {}", anim.index(), ch.index());
-                let times: Vec<f32> = reader
-                    .read_inputs()
-                    .ok_or_else(|| gltf_err(path, format!("{}: no key times", where_())))?
-                    .collect();
+                let (input, output) = (ch.sampler().input(), ch.sampler().output());
+                let what = format!("key times of {}", where_());
+                check_accessor(
+                    &input,
+                    &buffers,
+                    &[DataType::F32],
+                    Dimensions::Scalar,
+                    &what,
+                    path,
+                )?;
+                let times: Vec<f32> =
+                    reader.read_inputs().ok_or_else(|| unreadable(path, &input, &what))?.collect();
+                let what = format!("key values of {}", where_());
+                match target {
+                    Target::Rotation => {
+                        use DataType::{F32, I8, I16, U8, U16};
+                        let types = [F32, I8, U8, I16, U16];
+                        check_accessor(&output, &buffers, &types, Dimensions::Vec4, &what, path)?
+                    }
+                    _ => check_accessor(
+                        &output,
+                        &buffers,
+                        &[DataType::F32],
+                        Dimensions::Vec3,
+                        &what,
+                        path,
+                    )?,
+                }
                 let values: Vec<f32> = match reader.read_outputs() {
                     Some(gltf::animation::util::ReadOutputs::Translations(it))
                     | Some(gltf::animation::util::ReadOutputs::Scales(it)) => {
@@ -319,6 +376,17 @@ impl GltfAsset {
         };
         let rest_matrices = asset.skin_matrices(None, 0.0);
         asset.rest = asset.apply(&rest_matrices);
+        // Finite positions can still overflow through the node transforms (a scale of 1e30
+        // on a scale of 1e30): the rest pose is then no shape.
+        if let Some(i) = asset.rest.positions.iter().position(|p| !p.is_finite()) {
+            return Err(IoError::NonFinite {
+                path: path.to_path_buf(),
+                location: crate::error::Location::Unknown,
+                element: "vertex (in the rest pose, after the node transforms)".into(),
+                index: i,
+                value: format!("{:?}", asset.rest.positions[i]),
+            });
+        }
         asset.rest_inverse = rest_matrices
             .iter()
             .map(|m| {
@@ -600,7 +668,7 @@ fn load_primitive<'s, F>(
     node: usize,
     skin: Option<usize>,
     skins: &[SkinData],
-    data: F,
+    (data, buffers): (F, &[Vec<u8>]),
     path: &Path,
     first_vertex: usize,
 ) -> Result<PrimitiveData, IoError>
@@ -609,9 +677,15 @@ where
 {
     let reader = prim.reader(data);
     let where_ = || format!("mesh primitive {} of node {node}", prim.index());
+    let Some(position_accessor) = prim.get(&Semantic::Positions) else {
+        return Err(gltf_err(path, format!("{} has no POSITION", where_())));
+    };
+    let what = format!("POSITION of {}", where_());
+    let (f32s, vec3, vec4) = (&[DataType::F32], Dimensions::Vec3, Dimensions::Vec4);
+    check_accessor(&position_accessor, buffers, f32s, vec3, &what, path)?;
     let positions: Vec<Vec3> = reader
         .read_positions()
-        .ok_or_else(|| gltf_err(path, format!("{} has no POSITION", where_())))?
+        .ok_or_else(|| unreadable(path, &position_accessor, &what))?
         .map(Vec3::from_array)
         .collect();
     if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
@@ -624,8 +698,16 @@ where
         });
     }
     let n = positions.len();
-    let indices: Vec<u32> = match reader.read_indices() {
-        Some(it) => it.into_u32().collect(),
+    // A primitive without indices draws its vertices in order. One whose index accessor
+    // cannot be read is an error, not that: it would draw other triangles than the file's.
+    let indices: Vec<u32> = match prim.indices() {
+        Some(acc) => {
+            let what = format!("indices of {}", where_());
+            let types = [DataType::U8, DataType::U16, DataType::U32];
+            check_accessor(&acc, buffers, &types, Dimensions::Scalar, &what, path)?;
+            let read = reader.read_indices().ok_or_else(|| unreadable(path, &acc, &what))?;
+            read.into_u32().collect()
+        }
         None => (0..n as u32).collect(),
     };
     if let Some(&bad) = indices.iter().find(|&&i| i as usize >= n) {
@@ -634,6 +716,16 @@ where
     let mut triangles = Vec::new();
     match prim.mode() {
         Mode::Triangles => {
+            if !indices.len().is_multiple_of(3) {
+                return Err(gltf_err(
+                    path,
+                    format!(
+                        "{} draws triangles from {} indices, not a multiple of 3",
+                        where_(),
+                        indices.len()
+                    ),
+                ));
+            }
             triangles.extend(indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         }
         Mode::TriangleStrip => {
@@ -658,6 +750,16 @@ where
     if let Some(s) = skin {
         let mut sets: Vec<WeightSet> = Vec::new();
         for set in 0.. {
+            let (Some(ja), Some(wa)) =
+                (prim.get(&Semantic::Joints(set)), prim.get(&Semantic::Weights(set)))
+            else {
+                break;
+            };
+            let (jw, ww) = (format!("JOINTS_{set}"), format!("WEIGHTS_{set}"));
+            let (jw, ww) = (format!("{jw} of {}", where_()), format!("{ww} of {}", where_()));
+            let (u8s, u16s) = (DataType::U8, DataType::U16);
+            check_accessor(&ja, buffers, &[u8s, u16s], vec4, &jw, path)?;
+            check_accessor(&wa, buffers, &[DataType::F32, u8s, u16s], vec4, &ww, path)?;
             match (reader.read_joints(set), reader.read_weights(set)) {
                 (Some(j), Some(w)) => {
                     let j: Vec<[u16; 4]> = j.into_u16().collect();
@@ -673,7 +775,8 @@ where
                     }
                     sets.push((j, w));
                 }
-                _ => break,
+                (None, _) => return Err(unreadable(path, &ja, &jw)),
+                (_, None) => return Err(unreadable(path, &wa, &ww)),
             }
         }
         let joint_count = skins.get(s).map_or(0, |s| s.joints.len());
@@ -721,6 +824,294 @@ where
         joints,
         weights,
     })
+}
+
+/// Checks what the `gltf` crate's own validation takes for granted (each a panic, found by
+/// fuzzing): it looks up each mesh primitive's POSITION accessor without checking its index,
+/// and does not check animation channels' targets at all (node index and path).
+fn check_before_validation(json: &gltf::json::Root, path: &Path) -> Result<(), IoError> {
+    use gltf::json::validation::Checked;
+    for (a, anim) in json.animations.iter().enumerate() {
+        for (c, ch) in anim.channels.iter().enumerate() {
+            let fail = |what: String| {
+                gltf_err(path, format!("animation {a} channel {c}: its target {what}"))
+            };
+            if ch.target.node.value() >= json.nodes.len() {
+                return Err(fail(format!(
+                    "is node {} but the file has {}",
+                    ch.target.node.value(),
+                    json.nodes.len()
+                )));
+            }
+            if !matches!(ch.target.path, Checked::Valid(_)) {
+                return Err(fail(
+                    "path is none of translation, rotation, scale and weights".into(),
+                ));
+            }
+        }
+    }
+    let accessors = json.accessors.len();
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let position =
+                prim.attributes.get(&Checked::Valid(gltf::json::mesh::Semantic::Positions));
+            if let Some(index) = position
+                && index.value() >= accessors
+            {
+                return Err(gltf_err(
+                    path,
+                    format!(
+                        "mesh {m} primitive {p}: POSITION is accessor {} but the file has \
+                         {accessors}",
+                        index.value()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Most elements of an accessor without a buffer view (zeros but for its sparse values): the
+/// file does not bound their number, so this does.
+const MAX_ZERO_FILLED: usize = 1 << 24;
+
+/// Checks, before the `gltf` crate reads it, that an accessor holds what this use of it needs
+/// (`types` of `dims`) and lies inside its buffer view, and the view inside its buffer: the
+/// crate reads an accessor that overruns its view as absent, and one with a zero count, a
+/// short stride or another element type than asked makes it panic.
+fn check_accessor(
+    acc: &gltf::Accessor<'_>,
+    buffers: &[Vec<u8>],
+    types: &[DataType],
+    dims: Dimensions,
+    what: &str,
+    path: &Path,
+) -> Result<(), IoError> {
+    let fail =
+        |message: String| gltf_err(path, format!("accessor {} ({what}): {message}", acc.index()));
+    let count = acc.count();
+    if count == 0 {
+        return Err(fail("its count is 0 (at least 1)".into()));
+    }
+    if !types.contains(&acc.data_type()) || acc.dimensions() != dims {
+        return Err(fail(format!(
+            "holds {:?} of {:?}, expected {dims:?} of {}",
+            acc.dimensions(),
+            acc.data_type(),
+            types.iter().map(|t| format!("{t:?}")).collect::<Vec<_>>().join(" or ")
+        )));
+    }
+    let size = acc.size();
+    match acc.view() {
+        Some(view) => check_range(&view, acc.offset(), count, size, buffers).map_err(fail)?,
+        None if count > MAX_ZERO_FILLED => {
+            return Err(fail(format!(
+                "{count} elements without a buffer view (at most {MAX_ZERO_FILLED})"
+            )));
+        }
+        None => {}
+    }
+    if let Some(sparse) = acc.sparse() {
+        let n = sparse.count();
+        if n == 0 || n > count {
+            return Err(fail(format!("{n} sparse values for {count} elements")));
+        }
+        let (indices, values) = (sparse.indices(), sparse.values());
+        let index_size = indices.index_type().size();
+        check_range(&indices.view(), indices.offset(), n, index_size, buffers)
+            .map_err(|m| fail(format!("sparse indices: {m}")))?;
+        check_range(&values.view(), values.offset(), n, size, buffers)
+            .map_err(|m| fail(format!("sparse values: {m}")))?;
+    }
+    Ok(())
+}
+
+/// Checks that `count` elements of `size` bytes from byte `offset` of a buffer view lie
+/// inside it (with its stride), and the view inside its buffer.
+fn check_range(
+    view: &gltf::buffer::View<'_>,
+    offset: usize,
+    count: usize,
+    size: usize,
+    buffers: &[Vec<u8>],
+) -> Result<(), String> {
+    let (v, b) = (view.index(), view.buffer().index());
+    let buffer_len = buffers.get(b).map_or(0, Vec::len);
+    let view_end = view.offset().checked_add(view.length());
+    if view_end.is_none_or(|end| end > buffer_len) {
+        return Err(format!(
+            "buffer view {v} (bytes {} to {}) overruns buffer {b} ({buffer_len} bytes)",
+            view.offset(),
+            view_end.map_or_else(|| "overflow".into(), |e| e.to_string())
+        ));
+    }
+    let stride = view.stride().unwrap_or(size);
+    if stride < size {
+        return Err(format!(
+            "buffer view {v} has a stride of {stride} bytes, less than the {size} of an element"
+        ));
+    }
+    let end = stride
+        .checked_mul(count - 1)
+        .and_then(|x| x.checked_add(size))
+        .and_then(|x| x.checked_add(offset));
+    if end.is_none_or(|end| end > view.length()) {
+        return Err(format!(
+            "{count} elements of {size} bytes (stride {stride}) from byte {offset} overrun \
+             buffer view {v} ({} bytes)",
+            view.length()
+        ));
+    }
+    Ok(())
+}
+
+/// An accessor that passed [`check_accessor`] and still could not be read.
+fn unreadable(path: &Path, acc: &gltf::Accessor<'_>, what: &str) -> IoError {
+    gltf_err(path, format!("accessor {} ({what}) cannot be read", acc.index()))
+}
+
+/// The data of every buffer: the GLB's binary chunk, a base64 data URI, or a file in the
+/// glTF file's `folder` (`None`: the asset came from memory and has no folder).
+fn load_buffers(
+    document: &gltf::Document,
+    mut blob: Option<Vec<u8>>,
+    path: &Path,
+    folder: Option<&Path>,
+) -> Result<Vec<Vec<u8>>, IoError> {
+    let mut out = Vec::with_capacity(document.buffers().len());
+    for buffer in document.buffers() {
+        let i = buffer.index();
+        let fail = |message: String| gltf_err(path, format!("buffer {i}: {message}"));
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => blob
+                .take()
+                .ok_or_else(|| fail("the GLB binary chunk it refers to is missing".into()))?,
+            gltf::buffer::Source::Uri(uri) => match uri.strip_prefix("data:") {
+                Some(rest) => {
+                    let Some((_, text)) = rest.split_once(";base64,") else {
+                        return Err(fail("a data URI that is not base64".into()));
+                    };
+                    decode_base64(text).map_err(fail)?
+                }
+                None => {
+                    let Some(folder) = folder else {
+                        return Err(fail(format!(
+                            "the external file {} cannot be read for an asset in memory (open \
+                             the file, or embed the buffer)",
+                            excerpt(uri)
+                        )));
+                    };
+                    read_file(&confined(folder, uri).map_err(fail)?)?
+                }
+            },
+        };
+        if data.len() < buffer.length() {
+            return Err(fail(format!(
+                "{} bytes where the file declares {}",
+                data.len(),
+                buffer.length()
+            )));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// The path of a buffer's relative URI inside `folder`, or why it is refused: a scheme
+/// (`file:`, `http:`), an absolute path, `..` past the folder, or a symbolic link out of it.
+fn confined(folder: &Path, uri: &str) -> Result<PathBuf, String> {
+    let quoted = excerpt(uri);
+    let decoded = percent_decode(uri).map_err(|m| format!("URI {quoted}: {m}"))?;
+    let outside = || {
+        format!(
+            "URI {quoted} leads out of the glTF file's folder; buffers are read only from files \
+             in that folder, by relative URI"
+        )
+    };
+    if decoded.contains(':') {
+        return Err(outside());
+    }
+    let mut inside = PathBuf::new();
+    for part in Path::new(&decoded).components() {
+        match part {
+            Component::Normal(p) => inside.push(p),
+            Component::CurDir => {}
+            Component::ParentDir => {
+                if !inside.pop() {
+                    return Err(outside());
+                }
+            }
+            Component::RootDir | Component::Prefix(_) => return Err(outside()),
+        }
+    }
+    if inside.as_os_str().is_empty() {
+        return Err(format!("URI {quoted} names no file"));
+    }
+    let full = folder.join(&inside);
+    // A symbolic link inside the folder may still lead out of it. A path that does not
+    // resolve is left to the read, whose error names it.
+    if let (Ok(root), Ok(real)) = (folder.canonicalize(), full.canonicalize()) {
+        if !real.starts_with(&root) {
+            return Err(outside());
+        }
+        return Ok(real);
+    }
+    Ok(full)
+}
+
+/// A URI with its `%XX` escapes decoded.
+fn percent_decode(uri: &str) -> Result<String, String> {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' {
+            let hex = bytes.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok());
+            let Some(b) = hex.and_then(|h| u8::from_str_radix(h, 16).ok()) else {
+                return Err(format!("a '%' at byte {i} is not followed by two hex digits"));
+            };
+            out.push(b);
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).map_err(|_| "its escapes decode to bytes that are not UTF-8".into())
+}
+
+/// Standard (or URL-safe) base64, padding optional.
+fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
+    let body = text.trim_end_matches('=');
+    let mut out = Vec::with_capacity(body.len() / 4 * 3 + 3);
+    let (mut acc, mut bits) = (0u32, 0u32);
+    for (i, c) in body.bytes().enumerate() {
+        let v = match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' | b'-' => 62,
+            b'/' | b'_' => 63,
+            _ => {
+                return Err(format!(
+                    "character {i} of its base64 data is {}",
+                    crate::error::excerpt_bytes(&[c])
+                ));
+            }
+        };
+        acc = (acc << 6) | v as u32;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+            acc &= (1 << bits) - 1;
+        }
+    }
+    if body.len() % 4 == 1 {
+        return Err("its base64 data is cut short".into());
+    }
+    Ok(out)
 }
 
 /// The value of a channel at time `t` (x y z [w]).

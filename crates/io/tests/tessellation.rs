@@ -3,42 +3,11 @@
 // Tests may unwrap: a failure is the report.
 #![allow(clippy::unwrap_used)]
 
-use glam::DVec3;
-use tessera_core::{Adjacency, NO_NEIGHBOR, Polyhedra, Tessellation};
-use tessera_io::PlyFormat;
+mod common;
 
-/// `k` unit cubes in a row along x, each a cell, with awkward doubles in every field.
-fn row_of_cubes(k: usize) -> Tessellation {
-    let faces: [[u32; 4]; 6] =
-        [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let mut polyhedra = Polyhedra::default();
-    let mut pairs = Vec::new();
-    let mut t = Tessellation::default();
-    for c in 0..k {
-        let o = DVec3::new(c as f64 + 0.1 + 0.2, 1.0 / 3.0, -1e-300);
-        let v: Vec<DVec3> = (0..8)
-            .map(|i| o + DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-            .collect();
-        let mut n = vec![NO_NEIGHBOR; 6];
-        if c > 0 {
-            n[4] = c as u32 - 1;
-            pairs.push((c as u32 - 1, c as u32, 1.0 + c as f64 * 1e-17));
-        }
-        if c + 1 < k {
-            n[5] = c as u32 + 1;
-        }
-        polyhedra.push(&v, &faces, &n);
-        let (vol, cen) = polyhedra.cell(c).volume_centroid();
-        t.sites.push(cen + DVec3::splat(f64::EPSILON));
-        t.volumes.push(vol);
-        t.centroids.push(cen);
-        t.boundary.push(c % 2 == 0);
-        t.depth.push(0.5 / (c + 1) as f64);
-    }
-    t.polyhedra = polyhedra;
-    t.adjacency = Adjacency::from_pairs(k, &pairs);
-    t
-}
+use common::row_of_cubes;
+use glam::DVec3;
+use tessera_io::PlyFormat;
 
 #[test]
 fn tessellation_round_trip_is_bit_exact() {
