@@ -123,7 +123,11 @@ pub struct ReconstructionStats {
 /// The result of [`reconstruct`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reconstruction {
-    /// The closed, outward-oriented surface.
+    /// The closed, outward-oriented surface: a 2-manifold, indexed (neighbouring triangles
+    /// share their vertices), with no two vertices at one position. Do not weld it (merge
+    /// vertices by position): where the surface passes within a small fraction of a voxel of
+    /// a grid node, marching tetrahedra puts several vertices that close together (1e-4 of a
+    /// voxel, 0.7 um for 7 mm voxels), and merging them can join two sheets along an edge.
     pub mesh: TriMesh,
     /// The indicator function on the grid: about 0 inside, 1 outside, 1 on the border.
     pub indicator: Grid,
