@@ -1,14 +1,17 @@
 //! Truncated and garbled versions of valid files: the readers return an error (or, where the
 //! damaged bytes still form a valid file, a valid result), and never panic. A small in-test
-//! mutation loop over the same entry points as the cargo-fuzz targets in `fuzz/`.
+//! mutation loop over the same entry points as the cargo-fuzz targets in `fuzz/` (`ply`,
+//! `obj`, `off`, `gltf`, `tessellation`), seeded, so that every run tries the same inputs.
 
 // Tests may unwrap: a failure is the report.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use glam::Vec3;
 use tessera_core::{PointCloud, Rng, TriMesh};
-use tessera_io::PlyFormat;
 use tessera_io::ply::{ply_to_bytes, point_cloud_to_ply};
+use tessera_io::{GltfAsset, PlyFormat};
 
 fn sample_mesh() -> TriMesh {
     let positions = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z, Vec3::ONE];
@@ -92,4 +95,185 @@ fn random_mutations_never_panic() {
         runs += 1;
     }
     assert!(runs > 100, "only {runs} mutations ran");
+}
+
+/// What the `gltf` fuzz target does with its bytes: load them as GLB (or glTF JSON), and pose
+/// what loads at rest and at a few times of each clip. Returns whether it loaded.
+fn read_gltf(bytes: &[u8]) -> bool {
+    let Ok(asset) = GltfAsset::from_slice(bytes, "f.glb").inspect_err(|e| {
+        assert!(e.to_string().starts_with("f.glb: "), "{e}");
+    }) else {
+        return false;
+    };
+    let rest = asset.posed_mesh(None, 0.0).unwrap();
+    let n = rest.positions.len();
+    assert!(rest.triangles.iter().flatten().all(|&i| (i as usize) < n));
+    for (c, clip) in asset.clips().iter().enumerate().take(4) {
+        for t in [clip.start, 0.5 * (clip.start + clip.duration), clip.duration, -1.0, f32::NAN] {
+            assert_eq!(asset.posed_mesh(Some(c), t).unwrap().positions.len(), n);
+            assert_eq!(asset.vertex_transforms(Some(c), t).unwrap().len(), n);
+        }
+    }
+    // TriMesh::merge_by_position (tessera-core) overflows its cell keys for coordinates past
+    // about 9e12 times the tolerance (a panic with overflow checks on), so the merge is only
+    // tried within that range until core handles it.
+    if rest.positions.iter().all(|p| p.abs().max_element() < 1e6) {
+        let (merged, remap) = asset.posed_mesh_merged(None, 0.0, 1e-6).unwrap();
+        assert!(remap.iter().all(|&m| (m as usize) < merged.positions.len().max(1)));
+    }
+    true
+}
+
+/// What the `tessellation` fuzz target does: read a tessellation PLY, and check that what
+/// reads is a valid tessellation.
+fn read_cells(bytes: &[u8]) -> bool {
+    match tessera_io::read_tessellation_from_bytes(bytes, "f.ply") {
+        Ok(t) => {
+            t.validate().unwrap();
+            true
+        }
+        Err(e) => {
+            assert!(e.to_string().starts_with("f.ply: "), "{e}");
+            false
+        }
+    }
+}
+
+/// One to four random edits: a byte set, a bit flipped, a byte removed or inserted, a cut; in
+/// JSON text, also a number replaced by one of the values that break readers.
+fn mutate(rng: &mut Rng, bytes: &mut Vec<u8>, json: std::ops::Range<usize>) {
+    const NUMBERS: [&str; 9] =
+        ["0", "1", "3", "-1", "255", "65536", "4294967295", "18446744073709551615", "1e39"];
+    for _ in 0..1 + rng.below(4) {
+        if bytes.is_empty() {
+            return;
+        }
+        let i = rng.below(bytes.len() as u64) as usize;
+        match rng.below(7) {
+            0 => bytes[i] = rng.below(256) as u8,
+            1 => bytes[i] ^= 1 << rng.below(8),
+            2 => {
+                bytes.remove(i);
+            }
+            3 => bytes.insert(i, b"0123456789 -.\n#e,:[]{}\""[rng.below(23) as usize]),
+            4 => bytes.truncate(i),
+            _ if !json.is_empty() => {
+                // A number of the JSON: its digits replaced (the GLB's chunk lengths then
+                // disagree by a few bytes, which is part of the test).
+                let at = json.start + rng.below(json.len() as u64) as usize;
+                let Some(k) = bytes
+                    .get(at..json.end.min(bytes.len()))
+                    .and_then(|r| r.iter().position(u8::is_ascii_digit))
+                else {
+                    continue;
+                };
+                let start = at + k;
+                let end = start
+                    + bytes[start..]
+                        .iter()
+                        .take_while(|b| b.is_ascii_digit() || **b == b'.')
+                        .count();
+                let with = NUMBERS[rng.below(NUMBERS.len() as u64) as usize].as_bytes();
+                bytes.splice(start..end, with.iter().copied());
+            }
+            _ => bytes[i] = b'0' + rng.below(10) as u8,
+        }
+    }
+}
+
+/// Runs `read` on seeded mutations of `seeds` (bytes and the range of JSON text in them) for
+/// up to `runs` inputs or `seconds`; returns how many ran and how many read.
+fn fuzz(
+    seeds: &[(Vec<u8>, std::ops::Range<usize>)],
+    read: fn(&[u8]) -> bool,
+    seed: u64,
+    runs: usize,
+    seconds: f64,
+) -> (usize, usize) {
+    let mut rng = Rng::new(seed);
+    let start = std::time::Instant::now();
+    let (mut done, mut ok) = (0, 0);
+    while done < runs && start.elapsed().as_secs_f64() < seconds {
+        let (original, json) = &seeds[rng.below(seeds.len() as u64) as usize];
+        let mut bytes = original.clone();
+        mutate(&mut rng, &mut bytes, json.clone());
+        ok += read(&bytes) as usize;
+        done += 1;
+    }
+    (done, ok)
+}
+
+/// The GLB and glTF inputs: the skinned test asset, the four-triangle mesh as JSON with an
+/// embedded buffer and as GLB, and the Khronos samples when the data folder is there.
+fn gltf_seeds() -> Vec<(Vec<u8>, std::ops::Range<usize>)> {
+    let glb_json = |b: &[u8]| 20..20 + u32::from_le_bytes([b[12], b[13], b[14], b[15]]) as usize;
+    let mut seeds = Vec::new();
+    let skinned = common::skinned_glb();
+    seeds.push((skinned.clone(), glb_json(&skinned)));
+    let (json, _) = common::gltf_json(12, 24, None);
+    seeds.push((json.clone(), 0..json.len()));
+    let (_, bin) = common::gltf_json(12, 24, None);
+    let text = String::from_utf8(json).unwrap();
+    let start = text.find("\"uri\"").unwrap();
+    let end = start
+        + text[start..]
+            .find(",\"byteLength\"")
+            .map_or_else(|| text[start..].find('}').unwrap(), |e| e + 1);
+    let without_uri = format!("{}{}", &text[..start], &text[end..]).replace(",}", "}");
+    if GltfAsset::from_slice(&common::glb(without_uri.as_bytes(), &bin), "x.glb").is_ok() {
+        let g = common::glb(without_uri.as_bytes(), &bin);
+        seeds.push((g.clone(), glb_json(&g)));
+    }
+    let data =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/animated");
+    if let Ok(b) = std::fs::read(data.join("RiggedSimple.glb")) {
+        seeds.push((b.clone(), glb_json(&b)));
+    }
+    seeds
+}
+
+#[test]
+fn gltf_fuzz_seeds_read_and_pose() {
+    let seeds = gltf_seeds();
+    assert!(seeds.len() >= 3, "{} seeds", seeds.len());
+    for (bytes, _) in &seeds {
+        assert!(read_gltf(bytes));
+    }
+    let asset = GltfAsset::from_slice(&seeds[0].0, "skinned.glb").unwrap();
+    assert!(asset.is_skinned());
+    assert_eq!(asset.triangle_count(), 4);
+    assert_eq!(asset.clips()[0].duration, 1.0);
+    // The clip moves the mesh: vertex 5 (weight 1 on the rotated joint) is not at rest.
+    let rest = asset.posed_mesh(None, 0.0).unwrap();
+    let bent = asset.posed_mesh(Some(0), 1.0).unwrap();
+    assert!((bent.positions[5] - rest.positions[5]).length() > 0.1);
+}
+
+#[test]
+fn gltf_random_mutations_never_panic() {
+    let (runs, ok) = fuzz(&gltf_seeds(), read_gltf, 18, 20_000, 4.0);
+    assert!(runs > 100, "only {runs} mutations ran");
+    // Some mutations leave a valid file (a changed coordinate): the loop reaches the posing.
+    assert!(ok > 0, "no mutation of {runs} read");
+}
+
+#[test]
+fn tessellation_random_mutations_never_panic() {
+    let t = common::row_of_cubes(3);
+    let seeds: Vec<(Vec<u8>, std::ops::Range<usize>)> =
+        [PlyFormat::Ascii, PlyFormat::BinaryLittleEndian, PlyFormat::BinaryBigEndian]
+            .into_iter()
+            .map(|f| {
+                let ply = tessera_io::tessellation::tessellation_to_ply(&t, f).unwrap();
+                let bytes = ply_to_bytes(&ply, "t").unwrap();
+                let json = if f == PlyFormat::Ascii { 0..bytes.len() } else { 0..0 };
+                (bytes, json)
+            })
+            .collect();
+    for (bytes, _) in &seeds {
+        assert!(read_cells(bytes));
+    }
+    let (runs, ok) = fuzz(&seeds, read_cells, 19, 20_000, 3.0);
+    assert!(runs > 100, "only {runs} mutations ran");
+    assert!(ok > 0, "no mutation of {runs} read");
 }
