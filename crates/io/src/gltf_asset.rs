@@ -154,6 +154,13 @@ impl GltfAsset {
     }
 
     fn load(bytes: &[u8], path: &Path, base: Option<&Path>) -> Result<GltfAsset, IoError> {
+        // The gltf crate subtracts the header's 12 bytes from the length a GLB header gives
+        // (a panic with overflow checks on when it is less; found by cargo fuzz).
+        if let Some(length) = bytes.strip_prefix(b"glTF").and_then(|b| b.get(4..8))
+            && u32::from_le_bytes([length[0], length[1], length[2], length[3]]) < 12
+        {
+            return Err(gltf_err(path, "the GLB header gives a length shorter than itself"));
+        }
         let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(bytes)
             .map_err(|e| gltf_err(path, e.to_string()))?;
         let json = document.into_json();

@@ -128,3 +128,16 @@ fn fuzz_gltf_position_accessor_and_channel_targets_out_of_range() {
         assert!(err.to_string().contains(what), "{err}");
     }
 }
+
+/// Found by `cargo fuzz run gltf`: a GLB header whose length is less than the header's 12
+/// bytes made the gltf crate subtract with overflow (a panic with overflow checks on).
+#[test]
+fn fuzz_glb_header_length_shorter_than_the_header() {
+    for length in [0u32, 5, 11] {
+        let mut bytes = b"glTF\x02\0\0\0".to_vec();
+        bytes.extend_from_slice(&length.to_le_bytes());
+        bytes.extend_from_slice(&[0u8; 40]);
+        let err = GltfAsset::from_slice(&bytes, "short.glb").unwrap_err();
+        names(&err, "short.glb");
+    }
+}
