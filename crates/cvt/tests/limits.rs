@@ -49,8 +49,8 @@ fn bad_weld_tolerances_and_cell_counts_are_errors_naming_the_setting() {
 fn a_long_optimisation_stops_once_converged() {
     // Issue 18: 1e5 iterations took 18.8 s for the energy of 1e3. Now the run stops when 10
     // iterations gain less than 1e-7 of the energy.
-    let shape = Shape::from_mesh(&tessera_cvt::primitives::unit_cube(), &ShapeSettings::default())
-        .unwrap();
+    let shape =
+        Shape::from_mesh(&tessera_cvt::primitives::unit_cube(), &ShapeSettings::default()).unwrap();
     let mut s = CvtSettings { cells: 100, ..Default::default() };
     s.optimizer.iterations = 1000;
     let stopped = tessellate(&shape, &s).unwrap();

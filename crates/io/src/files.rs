@@ -7,7 +7,7 @@
 //! two processes, or two threads, writing the same target never mix their bytes: the last
 //! rename wins with one whole file. Every writer of this crate goes through it.
 
-use std::io::Write as _;
+use std::io::{Read as _, Write as _};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -46,9 +46,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     })
 }
 
-/// Reads a whole file, naming it in the error.
+/// Reads a whole regular file ([`crate::error::open_regular`] refuses directories, FIFOs and
+/// devices), naming it in the error.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, IoError> {
-    std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })
+    let (mut file, len) = crate::error::open_regular(path)?;
+    let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0).saturating_add(1));
+    file.read_to_end(&mut bytes)
+        .map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
+    Ok(bytes)
 }
 
 /// Writes a whole file, whole or not at all ([`write_atomic`]), naming it in the error.
