@@ -80,3 +80,32 @@ fn cvt_refuses_to_overwrite_its_input() {
     assert_eq!(single.status.code(), Some(2));
     assert_eq!(std::fs::read(dir.path().join("cap/frame.0001.ply")).unwrap(), before);
 }
+
+#[test]
+fn tessera_tessellates_its_own_capture() {
+    // Issue 18, item 6: `tessera capture --frames 6 --points 200000` then `tessera cvt` on that
+    // frame failed with "the mesh is not manifold": `--weld` (default 1e-6 m) welded the
+    // reconstruction's own vertices.
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_tessera"))
+            .current_dir(dir.path())
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    run(&["capture", "--frames", "6", "--points", "200000", "--out", "c/frame.####.ply", "-q"]);
+    run(&[
+        "cvt",
+        "c/frame.0006.ply",
+        "--cells",
+        "300",
+        "--iterations",
+        "1",
+        "--out",
+        "t.ply",
+        "-q",
+    ]);
+    assert!(dir.path().join("t.ply").is_file());
+}
