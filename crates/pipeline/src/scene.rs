@@ -61,6 +61,8 @@
 //! Relative paths (`input.pattern`, `outputs.dir`, `cache.dir`) are relative to the working
 //! directory of the process, as a render-farm job expects.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 use tessera_capture::{CaptureSettings, SourceSpec};
 use tessera_core::glam::{Quat, Vec3};
@@ -295,6 +297,9 @@ pub enum MeshesOutput {
     None,
 }
 
+/// Longest `outputs.name`, bytes.
+pub const MAX_NAME_BYTES: usize = 100;
+
 /// `[outputs]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -516,7 +521,41 @@ pub fn failing_key(
 /// Strips toml's own location decoration from a message (the scene error adds its own).
 fn clean(message: &str) -> String {
     let first = message.lines().find(|l| !l.trim().is_empty()).unwrap_or(message);
-    first.trim().trim_start_matches("TOML parse error").trim().to_string()
+    let first = first.trim().trim_start_matches("TOML parse error").trim();
+    // A megabyte-long bad value is not echoed whole.
+    match first.char_indices().nth(MAX_MESSAGE_CHARS) {
+        Some((cut, _)) => format!("{}... ({} more bytes)", &first[..cut], first.len() - cut),
+        None => first.to_string(),
+    }
+}
+
+/// Longest message of a scene error, characters (a bad value is quoted within it).
+const MAX_MESSAGE_CHARS: usize = 200;
+
+/// The dotted key that line `line` (from 1) of a scene assigns, under the table headers above
+/// it (`cvt.cells`, `effects[1].start_time`), for errors that toml reports with a position
+/// only (an integer too large); `None` when the line assigns nothing.
+fn key_on_line(text: &str, line: usize) -> Option<String> {
+    let mut table = String::new();
+    let mut arrays: BTreeMap<String, usize> = BTreeMap::new();
+    for (n, raw) in text.lines().enumerate().take(line) {
+        let l = raw.trim();
+        if let Some(name) = l.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
+            let name = name.trim().to_string();
+            let index = arrays.entry(name.clone()).and_modify(|i| *i += 1).or_insert(0);
+            table = format!("{name}[{index}]");
+        } else if let Some(name) = l.strip_prefix('[').and_then(|r| r.split(']').next()) {
+            table = name.trim().to_string();
+        } else if n + 1 == line {
+            let (k, _) = l.split_once('=')?;
+            let k = k.trim().trim_matches('"');
+            if k.is_empty() || k.starts_with('#') {
+                return None;
+            }
+            return Some(if table.is_empty() { k.to_string() } else { format!("{table}.{k}") });
+        }
+    }
+    None
 }
 
 /// The key path of a settings error: the table's path, then the dotted field name the stage
@@ -529,7 +568,8 @@ fn named(mut path: Vec<Seg>, name: &str) -> Vec<Seg> {
 impl Scene {
     /// Reads and checks a scene file.
     pub fn read(path: &std::path::Path) -> Result<Scene, PipelineError> {
-        let text = std::fs::read_to_string(path).map_err(|e| PipelineError::io(path, e))?;
+        // Through io: a missing, unreadable, non-UTF-8 or non-regular file is bad input.
+        let text = tessera_io::read_text(path)?;
         Scene::parse(&text, &path.display().to_string())
     }
 
@@ -541,15 +581,18 @@ impl Scene {
             return Err(PipelineError::Scene {
                 file: file.into(),
                 line,
-                key: "(document)".into(),
+                key: key_on_line(text, line).unwrap_or_else(|| "(document)".into()),
                 message: clean(e.message()),
             });
         }
-        let doc: toml::Table = toml::from_str(text).map_err(|e| PipelineError::Scene {
-            file: file.into(),
-            line: e.span().map_or(1, |s| line_at(text, s.start)),
-            key: "(document)".into(),
-            message: clean(e.message()),
+        let doc: toml::Table = toml::from_str(text).map_err(|e| {
+            let line = e.span().map_or(1, |s| line_at(text, s.start));
+            PipelineError::Scene {
+                file: file.into(),
+                line,
+                key: key_on_line(text, line).unwrap_or_else(|| "(document)".into()),
+                message: clean(e.message()),
+            }
         })?;
         if let Some((path, message)) = migrate::old_key(&doc) {
             return Err(scene_error(file, text, &path, message));
@@ -712,7 +755,8 @@ impl Scene {
         self.props.iter().map(|p| prop(p, &path)).collect()
     }
 
-    /// Checks every range the stages would refuse, returning the key path and message.
+    /// Checks every range the stages would refuse, returning the key path and message. Runs
+    /// when the scene is read, before any stage.
     fn check(&self) -> Result<(), (Vec<Seg>, String)> {
         let frames = self.check_input()?;
         let capture = self.capture_settings(frames.clone());
@@ -775,13 +819,23 @@ impl Scene {
         if self.outputs.dir.trim().is_empty() {
             return Err((out("dir"), "must name a folder".into()));
         }
-        if self.outputs.name.is_empty()
-            || self.outputs.name.contains(['/', '\\'])
-            || self.outputs.name.starts_with('.')
+        let name = &self.outputs.name;
+        // The longest output name is NAME + `_rot.exr` or `.manifest` inside `vat/`: 100
+        // characters leave room under every file system's 255-byte limit.
+        if name.is_empty()
+            || name.contains(['/', '\\'])
+            || name.starts_with('.')
+            || name.chars().any(char::is_control)
+            || name.len() > MAX_NAME_BYTES
         {
+            let shown: String = name.chars().take(40).flat_map(char::escape_debug).collect();
+            let more = if name.chars().count() > 40 { "..." } else { "" };
             return Err((
                 out("name"),
-                format!("`{}`: must be a plain file name", self.outputs.name),
+                format!(
+                    "`{shown}{more}`: must be a plain file name of 1 to {MAX_NAME_BYTES} bytes, \
+                     without `/`, `\\`, control characters or a leading `.`"
+                ),
             ));
         }
         Ok(())
