@@ -19,9 +19,8 @@ use tessera_cvt::{
     primitives, tessellate,
 };
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+fn median(v: Vec<f64>) -> f64 {
+    tessera_bench::stats::median(&v)
 }
 
 /// Median seconds of `runs` evaluations at `sites` (after one warm-up evaluation).

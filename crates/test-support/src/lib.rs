@@ -26,6 +26,8 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod gpu;
+
 use std::collections::BTreeSet;
 
 use serde::Serialize;

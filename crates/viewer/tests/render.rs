@@ -11,8 +11,8 @@ use std::sync::OnceLock;
 use image::RgbaImage;
 use tessera_core::glam::{DVec3, Mat4, Quat, Vec3, Vec4Swizzles};
 use tessera_core::{CellState, RigidPose, Tessellation};
+use tessera_test_support::gpu::adapter_or_skip;
 use tessera_viewer::ViewerError;
-use tessera_viewer::renderer::gpu::no_gpu_allowed;
 use tessera_viewer::renderer::{
     AdapterPreference, AdapterSettings, Camera, ColorInputs, ColorMode, ColorSettings, Frame,
     GpuContext, Prop, PropShape, RenderSettings, Renderer, body_colors, save_png,
@@ -28,23 +28,9 @@ fn gpu() -> Option<&'static GpuContext> {
         GpuContext::new(&AdapterSettings { preference: AdapterPreference::PreferCpu })
             .map_err(|e| e.to_string())
     });
-    match ctx {
-        Ok(g) => {
-            eprintln!("adapter: {}", g.describe());
-            Some(g)
-        }
-        Err(e) if no_gpu_allowed() => {
-            eprintln!(
-                "\n!!!!!!!! SKIPPED: no GPU adapter ({e}); TESSERA_ALLOW_NO_GPU=1 is set !!!!!!!!\n"
-            );
-            None
-        }
-        Err(e) => panic!(
-            "\n\n!!!!!!!! NO GPU ADAPTER: {e}\nThe renderer tests need one: install Mesa lavapipe \
-             (apt-get install mesa-vulkan-drivers libvulkan1), or set TESSERA_ALLOW_NO_GPU=1 to skip \
-             them knowingly. !!!!!!!!\n"
-        ),
-    }
+    let g = adapter_or_skip(ctx.as_ref(), "The renderer tests")?;
+    eprintln!("adapter: {}", g.describe());
+    Some(g)
 }
 
 /// The built-in runner (the demo's actor, at rest) cut into 400 CVT cells: what the viewer

@@ -88,6 +88,15 @@ pub fn chain_text(err: &anyhow::Error) -> String {
     line
 }
 
+/// Whether two paths name the same existing file (through links and `..`); `false` when
+/// either does not exist.
+pub fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::chain_text;
@@ -107,14 +116,5 @@ mod tests {
         assert_eq!(chain_text(&err), "reading a.ply: no such file");
         let err = anyhow::Error::new(Inner).context("reading a.ply");
         assert_eq!(chain_text(&err), "reading a.ply: no such file");
-    }
-}
-
-/// Whether two paths name the same existing file (through links and `..`); `false` when
-/// either does not exist.
-pub fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
     }
 }
