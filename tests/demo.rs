@@ -16,9 +16,7 @@ use tessera_pipeline::{
     PipelineError, Progress, RunOptions, RunReport, Scene, Stage, StageStatus, run_scene,
 };
 
-#[path = "../crates/pipeline/tests/common/vat_decode.rs"]
-mod vat_decode;
-use vat_decode::Vat;
+use tessera_test_support::vat::Vat;
 
 /// The reduced demo: small and quick, the same stages and outputs as `tessera demo`.
 fn small_scene(out: &Path) -> Scene {

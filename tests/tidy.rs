@@ -47,11 +47,11 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ),
 ];
 
-/// The crates whose `src/` may print.
-const MAY_PRINT: &[&str] = &["cli", "viewer"];
+/// The crates whose `src/` may print (test-support is test code: its GPU-skip banner).
+const MAY_PRINT: &[&str] = &["cli", "viewer", "test-support"];
 
 /// The crates whose `src/` may use `std::fs`.
-const MAY_TOUCH_FILES: &[&str] = &["io", "pipeline", "bench", "cli", "viewer"];
+const MAY_TOUCH_FILES: &[&str] = &["io", "pipeline", "bench", "cli", "viewer", "test-support"];
 
 /// The macros that print.
 const PRINT_MACROS: &[&str] = &["println", "eprintln", "print", "eprint", "dbg"];

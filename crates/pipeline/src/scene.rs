@@ -1253,8 +1253,13 @@ mod tests {
 
     #[test]
     fn syntax_errors_have_a_line() {
+        // The line's key when it assigns one, else the document.
         let (line, key, _) = err("[input]\nsource = \"builtin:runner\"\nframes = \"1-10\n");
+        assert_eq!((line, key.as_str()), (3, "input.frames"));
+        let (line, key, _) = err("[input]\nsource = \"builtin:runner\"\n[[effects\n");
         assert_eq!((line, key.as_str()), (3, "(document)"));
+        assert_eq!(key_on_line("a = 1\n[x]\n[[e]]\n[[e]]\nk = 2\n", 5).as_deref(), Some("e[1].k"));
+        assert_eq!(key_on_line("# k = 1\n", 1), None);
     }
 
     #[test]

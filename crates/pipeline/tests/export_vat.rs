@@ -3,8 +3,7 @@
 #![allow(clippy::unwrap_used)]
 
 mod common;
-#[path = "common/vat_decode.rs"]
-mod vat_decode;
+use tessera_test_support::vat as vat_decode;
 
 use common::*;
 use tessera_pipeline::export::{self, ExportInput, VatEncoding, VatPrecision, VatSettings};

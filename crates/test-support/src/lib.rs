@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 
 pub mod gpu;
+pub mod vat;
 
 use std::collections::BTreeSet;
 

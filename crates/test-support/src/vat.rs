@@ -4,8 +4,8 @@
 //!
 //! Written apart from the exporter, from the shader's description, so that a test decoding
 //! with it checks the files and not the exporter against itself. Shared by the pipeline's
-//! VAT tests and the root end-to-end test (`#[path]`).
-#![allow(dead_code, clippy::unwrap_used)]
+//! VAT tests and the root end-to-end test. Test code: a file that cannot be read panics.
+#![allow(missing_docs, clippy::unwrap_used)]
 
 use std::path::Path;
 
