@@ -54,8 +54,31 @@ enum Command {
     Render(commands::render::Args),
 }
 
+/// What clap says instead of running a command: help and version go to standard output (a
+/// full one is an error, exit 1; a closed pipe a quiet success, as for every command), a usage
+/// error goes to standard error with clap's code (2, bad input).
+fn clap_exit(e: &clap::Error) -> ExitCode {
+    let text = e.render().to_string();
+    if e.use_stderr() {
+        let _ = write!(std::io::stderr(), "{text}");
+        return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
+    }
+    let mut out = std::io::stdout();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) if err.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(err) => {
+            let _ = writeln!(std::io::stderr(), "error: cannot write to standard output: {err}");
+            ExitCode::from(1)
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return clap_exit(&e),
+    };
     let ctx = commands::Context { quiet: cli.quiet };
     let result = match cli.command {
         Command::Capture(args) => commands::capture::run(&ctx, args),

@@ -3,7 +3,8 @@
 //!   FILE > /dev/full` exits 1 with a message; `tessera info FILE | head -1` (the reader
 //!   closes the pipe early) exits 0 quietly, as Unix tools do;
 //! - `tessera cvt cap/frame.####.ply --out cap/frame.####.ply` refuses before writing
-//!   anything, and the capture is unchanged.
+//!   anything, and the capture is unchanged;
+//! - `tessera track --surface-points 0` is refused before any file is read.
 
 // Helpers outside #[test] functions unwrap too: a failure there is the test failing.
 #![allow(clippy::unwrap_used)]
@@ -54,6 +55,24 @@ fn a_full_stdout_is_an_error_and_a_closed_pipe_a_quiet_exit() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(0), "{err}");
         assert!(err.is_empty(), "a closed pipe is no error: {err}");
+    }
+}
+
+#[test]
+fn track_checks_its_settings_before_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    // The capture does not exist: the settings are named first.
+    for (flag, value) in [("--surface-points", "0"), ("--surface-points", "99"), ("--patches", "0")]
+    {
+        let run = Command::new(env!("CARGO_BIN_EXE_tessera"))
+            .current_dir(dir.path())
+            .args(["track", "nowhere/frame.####.ply", flag, value])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(flag), "{flag} {value}: {err}");
+        assert!(!err.contains("nowhere"), "{flag} {value}: {err}");
     }
 }
 

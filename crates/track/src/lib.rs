@@ -100,5 +100,7 @@ pub use fit::{FrameReport, FrameStatus, TrackResult, Tracker, TrackerState, trac
 pub use metrics::{EvalSettings, TrackingMetrics, evaluate, sample_surface_points};
 pub use observe::{Observations, observe};
 pub use patches::{Patches, cluster};
-pub use settings::{CellBlend, ObserveSettings, PatchDistance, TemplateSettings, TrackSettings};
+pub use settings::{
+    CellBlend, ObserveSettings, PatchDistance, SURFACE_POINTS, TemplateSettings, TrackSettings,
+};
 pub use template::{Template, build_template};

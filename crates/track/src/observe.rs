@@ -76,6 +76,7 @@ pub fn observe(
     frame: i64,
     settings: &ObserveSettings,
 ) -> Result<Observations, TrackError> {
+    settings.validate()?;
     let mut obs = Observations::default();
     if let Some(t) = tessellation {
         t.validate().map_err(|e| geometry(format!("frame {frame} tessellation"), e))?;

@@ -56,7 +56,8 @@ pub struct TemplateSettings {
     /// medoid moves. Default 20.
     pub kmedoids_iterations: usize,
     /// Template surface points kept from the template frame's cloud (a seeded random
-    /// subset; all of them when the cloud has fewer), at least 1. Default 6000.
+    /// subset; all of them when the cloud has fewer), 100 to 1 000 000
+    /// ([`SURFACE_POINTS`]). Default 6000.
     pub surface_points: usize,
     /// Seed of the first medoid and of the surface subsample. Default 1.
     pub seed: u64,
@@ -88,15 +89,26 @@ impl TemplateSettings {
                 reason: "at least one patch is needed",
             });
         }
-        if self.surface_points == 0 {
-            return Err(TrackError::InvalidSetting {
-                name: "surface_points",
-                value: "0".into(),
-                reason: "at least one surface point is needed",
-            });
-        }
-        Ok(())
+        check_surface_points(self.surface_points)
     }
+}
+
+/// The documented range of the template's and each frame's surface points
+/// ([`TemplateSettings::surface_points`], [`ObserveSettings::surface_points`]). Fewer than 100
+/// leave the fit with next to nothing to hold the surface (0 would fit the inner sites
+/// alone, silently); more than a million cost memory and time for no better fit (a 100k-point
+/// frame is subsampled to the default 6000).
+pub const SURFACE_POINTS: std::ops::RangeInclusive<u64> = 100..=1_000_000;
+
+fn check_surface_points(n: usize) -> Result<(), TrackError> {
+    if SURFACE_POINTS.contains(&(n as u64)) {
+        return Ok(());
+    }
+    Err(TrackError::InvalidSetting {
+        name: "surface_points",
+        value: n.to_string(),
+        reason: "must be 100 to 1000000",
+    })
 }
 
 impl Walk for TemplateSettings {
@@ -109,7 +121,7 @@ impl Walk for TemplateSettings {
             &[("geodesic", PatchDistance::Geodesic), ("euclidean", PatchDistance::Euclidean)],
         );
         count_of(v, "kmedoids_iterations", &mut self.kmedoids_iterations, 0..=100);
-        count_of(v, "surface_points", &mut self.surface_points, 100..=50_000);
+        count_of(v, "surface_points", &mut self.surface_points, SURFACE_POINTS);
         count_of(v, "seed", &mut self.seed, 0..=1000);
     }
 }
@@ -119,8 +131,8 @@ impl Walk for TemplateSettings {
 #[serde(default, deny_unknown_fields)]
 pub struct ObserveSettings {
     /// Surface points kept from the frame's cloud (a seeded random subset, drawn from a stream
-    /// of `(seed, frame number)`; all of them when the cloud has fewer; 0 keeps none).
-    /// Default 6000.
+    /// of `(seed, frame number)`; all of them when the cloud has fewer), 100 to 1 000 000
+    /// ([`SURFACE_POINTS`]). Default 6000.
     pub surface_points: usize,
     /// Seed of the subsample. Default 1.
     pub seed: u64,
@@ -133,21 +145,18 @@ impl Default for ObserveSettings {
 }
 
 impl ObserveSettings {
-    /// Checks every field: every value is valid (0 surface points observe the inner sites
-    /// only), so this never fails; it is here so that every settings type of the stage is
-    /// checked alike.
+    /// Checks every field, naming a bad one by its key (`surface_points`).
     ///
     /// # Errors
-    /// None today; [`TrackError::InvalidSetting`] naming the field by its key should a field
-    /// with a limit be added.
+    /// [`TrackError::InvalidSetting`].
     pub fn validate(&self) -> Result<(), TrackError> {
-        Ok(())
+        check_surface_points(self.surface_points)
     }
 }
 
 impl Walk for ObserveSettings {
     fn walk(&mut self, v: &mut dyn SettingVisitor) {
-        count_of(v, "surface_points", &mut self.surface_points, 100..=50_000);
+        count_of(v, "surface_points", &mut self.surface_points, SURFACE_POINTS);
         count_of(v, "seed", &mut self.seed, 0..=1000);
     }
 }

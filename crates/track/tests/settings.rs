@@ -151,8 +151,16 @@ fn a_bad_value_names_its_key() {
     }
     let t = TemplateSettings::default;
     assert_eq!(bad_name(TemplateSettings { patches: 0, ..t() }.validate()), "patches");
-    assert_eq!(
-        bad_name(TemplateSettings { surface_points: 0, ..t() }.validate()),
-        "surface_points"
-    );
+    // Issue 18: `track --surface-points 0` was accepted (the fit then held the inner sites
+    // alone). The template and every frame take 100 to 1 000 000 surface points.
+    for n in [0, 99, 1_000_001, usize::MAX] {
+        let template = TemplateSettings { surface_points: n, ..t() };
+        assert_eq!(bad_name(template.validate()), "surface_points", "{n}");
+        let observe = ObserveSettings { surface_points: n, ..Default::default() };
+        assert_eq!(bad_name(observe.validate()), "surface_points", "{n}");
+    }
+    for n in [100, 6000, 1_000_000] {
+        assert!(TemplateSettings { surface_points: n, ..t() }.validate().is_ok());
+        assert!(ObserveSettings { surface_points: n, ..Default::default() }.validate().is_ok());
+    }
 }

@@ -161,8 +161,48 @@ fn template_path(out: &Path) -> PathBuf {
     out.with_file_name(format!("{stem}.template.ply"))
 }
 
+/// The flag of `tessera track` that sets a tracking setting's key, for error messages.
+fn track_flag(key: &str) -> &str {
+    match key {
+        "patches" => "--patches",
+        "surface_points" => "--surface-points",
+        "em_iterations" => "--iterations",
+        "rigidity_weight" => "--rigidity",
+        "window" => "--window",
+        other => other,
+    }
+}
+
 /// Runs `tessera track`.
 pub fn run(ctx: &Context, args: Args) -> Result<()> {
+    // Every setting is checked before any file is read.
+    let template_settings =
+        TemplateSettings { patches: args.patches, seed: args.seed, ..Default::default() };
+    let settings = TrackSettings {
+        em_iterations: args.iterations,
+        rigidity_weight: args.rigidity,
+        window: args.window,
+        ..Default::default()
+    };
+    let observe_settings = ObserveSettings { surface_points: args.surface_points, seed: args.seed };
+    for checked in [template_settings.validate(), settings.validate(), observe_settings.validate()]
+    {
+        if let Err(e) = checked {
+            let flag = match &e {
+                tessera_track::TrackError::InvalidSetting { name, .. } => track_flag(name),
+                _ => "tracking settings",
+            };
+            return Err(anyhow::Error::new(e).context(format!("bad {flag}")));
+        }
+    }
+    for (flag, iterations) in [
+        ("--template-iterations", args.template_iterations),
+        ("--cvt-iterations", args.cvt_iterations),
+    ] {
+        cvt_settings(args.cells, iterations, args.seed, 0)
+            .validate()
+            .with_context(|| format!("bad --cells or {flag}"))?;
+    }
     let mut found = scan_sequence(&args.capture)
         .with_context(|| format!("reading the capture {}", args.capture))?;
     if let Some(spec) = &args.frames {
@@ -223,18 +263,9 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         &cvt_settings(args.cells, args.template_iterations, args.seed, found[template_index].0),
     )
     .with_context(|| format!("tessellating the template frame {}", found[template_index].0))?;
-    let template_settings =
-        TemplateSettings { patches: args.patches, seed: args.seed, ..Default::default() };
     let template = build_template(&template_cells, &template_cloud, &template_settings)?;
     let template_seconds = started.elapsed().as_secs_f64();
 
-    let settings = TrackSettings {
-        em_iterations: args.iterations,
-        rigidity_weight: args.rigidity,
-        window: args.window,
-        ..Default::default()
-    };
-    let observe_settings = ObserveSettings { surface_points: args.surface_points, seed: args.seed };
     let progress = Progress::new(ctx, "track", stamps.len() as u64, "frames");
     progress.inc(1);
     let mut cvt_seconds = Vec::new();
