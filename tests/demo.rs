@@ -182,6 +182,15 @@ fn reduced_demo_writes_every_format_and_each_opens() {
     assert_eq!(tracks.tracks.frame_count(), 6);
     let template = tessera_io::read_tessellation(&out.join("demo.template.ply")).unwrap();
     assert_eq!(template.len(), report.cells);
+    // Issue 18, item 9: no released cell reaches into the ground further than its
+    // allowance in any recorded frame (the drawn polyhedra, posed as recorded).
+    let ground = tessera_sim::released_ground_depth(&template, &rec, 0.0);
+    eprintln!("released cells in the ground: {ground:?}");
+    assert!(ground.measured > 0, "{ground:?}");
+    assert!(ground.worst_share <= 1.0, "{ground:?}");
+    // The run's report says the same (from the in-memory template; the file's may round).
+    let reported = report.ground.unwrap();
+    assert!((reported.worst_share - ground.worst_share).abs() < 1e-3, "{reported:?}");
 
     // A second run takes everything from the cache and leaves the outputs as they were.
     let before = snapshot(&out);

@@ -168,6 +168,9 @@ pub struct RunReport {
     pub warnings: Vec<String>,
     /// Wall-clock seconds of the whole run.
     pub seconds: f64,
+    /// How deep released cells reach into the ground over the recording (when the scene
+    /// has a ground and the run reached the simulation).
+    pub ground: Option<tessera_sim::GroundDepth>,
     /// The cache key of the recording, when the run reached the simulation: the entry
     /// `Cache::get("simulate", key)` decodes with `tessera_sim::decode`.
     pub sim_key: Option<u64>,

@@ -27,7 +27,10 @@
 //! tracking noise into recall forces); both are [`CollisionSettings`]. A released cell whose
 //! centroid went below the ground stops meeting attached cells until it is half a cell above
 //! it again: attached feet that do not feel the ground could otherwise hold it there. Copies collide with the
-//! ground, props and each other, not with template cells.
+//! ground, props and each other, not with template cells. After every step, a released cell
+//! whose drawn polyhedron went deeper into the ground than its allowance allows (5% of its
+//! diameter, at most 1 cm: [`ground`]) is lifted back out and its fall stopped, so that no
+//! recorded frame shows a released cell in the ground.
 //!
 //! # The recall
 //!
@@ -106,6 +109,7 @@
 pub mod acquire;
 mod cells;
 pub mod error;
+pub mod ground;
 pub mod props;
 pub mod recall;
 pub mod record;
@@ -117,8 +121,14 @@ pub mod world;
 
 pub use glam;
 
+/// Revision of the simulation's behaviour: bumped whenever the same settings, tessellation
+/// and tracks simulate differently (a cache keyed on it then recomputes the simulation and
+/// keeps everything before it). 2: released cells are lifted out of the ground.
+pub const SIM_REVISION: u32 = 2;
+
 pub use acquire::AcquiredMotion;
 pub use error::{SimError, SimWarning};
+pub use ground::{GroundDepth, ground_allowance, released_ground_depth};
 pub use props::{Prop, PropMotion, PropShape};
 pub use record::{Recorder, SimOutput, decode, encode};
 pub use run::{RunSettings, simulate};

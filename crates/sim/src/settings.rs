@@ -58,11 +58,13 @@ impl Walk for Material {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RecallSettings {
-    /// Natural frequency `f` of the spring, hertz, at least 0 (default 10). `k = (2 pi f)^2`.
-    /// Verified stable from 0.5 Hz to 1000 Hz at 60 Hz stepping (see the crate docs).
+    /// Natural frequency `f` of the spring, hertz, 0 to 1000 ([`MAX_STIFFNESS_HZ`]; default
+    /// 10). `k = (2 pi f)^2`. Verified stable from 0.5 Hz to 1000 Hz at 60 Hz stepping (see
+    /// the crate docs), and over 60 s at every extreme of stiffness, damping and step rate
+    /// (`tests/soak.rs`).
     pub stiffness_hz: f64,
-    /// Damping ratio `zeta`, dimensionless, at least 0 (default 1, critical damping;
-    /// 0 = undamped).
+    /// Damping ratio `zeta`, dimensionless, 0 to 10 ([`MAX_DAMPING_RATIO`]; default 1,
+    /// critical damping; 0 = undamped).
     pub damping_ratio: f64,
     /// Whether the recall also feeds the acquired motion forward (default true): the cell is
     /// given the acquired velocity change of the step, so the spring only corrects errors and
@@ -152,9 +154,12 @@ impl Walk for CollisionSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimSettings {
-    /// Simulation rate, steps per second, 10 to 1000 (default 60). Slower rates would not
-    /// resolve the recall's spring or a capture's frames; faster ones only make a shot take
-    /// longer (every second of animation costs `step_hz` steps).
+    /// Simulation rate, steps per second, 30 to 1000 (default 60). Slower rates would not
+    /// resolve the recall's spring or a capture's frames, and a resting pile never settles:
+    /// over 60 s of the soak test (`tessera-effects` `tests/soak.rs`) cells on the ground
+    /// still rocked at 0.4 m/s at 10 Hz and 0.06 J of motion stayed at 20 Hz, where at 30 Hz
+    /// the pile comes to rest. Faster rates only make a shot take longer (every second of
+    /// animation costs `step_hz` steps).
     pub step_hz: f64,
     /// Solver substeps per step, 1 to 64 (rapier's `num_solver_iterations`, default 4). More
     /// substeps give stiffer piles and joints; the cost of the contact solve grows with them, but a pile
@@ -220,8 +225,10 @@ pub struct SimSettings {
     /// 0.15 m/s for 5 cm cells).
     /// That is slow under a pile: CVT cells pressed into the ground by the cells above them
     /// stayed a whole cell below it, where 1 m/s pushes them back out within a second
-    /// (`tests/dense_hulls.rs`). Faster correction keeps some released cells from coming to
-    /// rest on soft-recalled (0.5 Hz) attached cells, hence not the default yet.
+    /// (`tests/dense_hulls.rs`); the ground itself no longer depends on it, since the world
+    /// lifts released cells out of it after every step ([`crate::ground`]). Faster correction
+    /// keeps some released cells from coming to rest on soft-recalled (0.5 Hz) attached cells,
+    /// hence not the default.
     #[serde(with = "tessera_core::settings::off_or")]
     pub max_correction_speed: Option<f32>,
     /// rapier's CCD substeps, 0 to 64 (default 0: off). Projectiles never tunnel either way:
@@ -285,9 +292,17 @@ fn check(
 }
 
 /// Slowest simulation rate accepted, steps per second.
-pub const MIN_STEP_HZ: f64 = 10.0;
+pub const MIN_STEP_HZ: f64 = 30.0;
 /// Fastest simulation rate accepted, steps per second.
 pub const MAX_STEP_HZ: f64 = 1000.0;
+
+/// Stiffest recall, hertz ([`RecallSettings::stiffness_hz`]): the verified range ends there,
+/// and a stiffer spring only follows the capture more rigidly than its own noise.
+pub const MAX_STIFFNESS_HZ: f64 = 1000.0;
+
+/// Largest recall damping ratio ([`RecallSettings::damping_ratio`]): ten times critical
+/// damping already holds a cell on its acquired path like glue.
+pub const MAX_DAMPING_RATIO: f64 = 10.0;
 
 impl SimSettings {
     /// Checks every field against its range.
@@ -300,7 +315,7 @@ impl SimSettings {
             (MIN_STEP_HZ..=MAX_STEP_HZ).contains(&self.step_hz),
             "step_hz",
             self.step_hz,
-            "10 to 1000 steps per second",
+            "30 to 1000 steps per second",
         )?;
         check((1..=64).contains(&self.substeps), "substeps", self.substeps, "1 to 64")?;
         check(self.gravity.is_finite(), "gravity", self.gravity, "finite")?;
@@ -320,16 +335,16 @@ impl SimSettings {
         )?;
         let r = &self.recall;
         check(
-            r.stiffness_hz.is_finite() && r.stiffness_hz >= 0.0,
+            (0.0..=MAX_STIFFNESS_HZ).contains(&r.stiffness_hz),
             "recall.stiffness_hz",
             r.stiffness_hz,
-            "zero or positive",
+            "0 to 1000 Hz",
         )?;
         check(
-            r.damping_ratio.is_finite() && r.damping_ratio >= 0.0,
+            (0.0..=MAX_DAMPING_RATIO).contains(&r.damping_ratio),
             "recall.damping_ratio",
             r.damping_ratio,
-            "zero or positive",
+            "0 to 10",
         )?;
         let materials = [
             ("cell_material.friction", "cell_material.restitution", Some(self.cell_material)),
@@ -379,7 +394,7 @@ impl Walk for SimSettings {
     /// The slider ranges are those a panel needs, narrower than what [`SimSettings::validate`]
     /// accepts.
     fn walk(&mut self, v: &mut dyn SettingVisitor) {
-        v.number("step_hz", &mut self.step_hz, 15.0..=240.0, "Hz");
+        v.number("step_hz", &mut self.step_hz, MIN_STEP_HZ..=240.0, "Hz");
         count_of(v, "substeps", &mut self.substeps, 1..=16);
         v.vector("gravity", &mut self.gravity, -20.0..=20.0);
         count_of(v, "threads", &mut self.threads, 0..=16);

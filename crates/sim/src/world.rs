@@ -19,6 +19,7 @@ use tessera_core::{CellState, CellTracks, RigidPose, Tessellation};
 
 use crate::acquire::{AcquiredMotion, Sample};
 use crate::cells::{CellShape, build_cells};
+use crate::ground::{GROUND_CONTACT, GROUND_KEEP, Outline, ground_allowance};
 use crate::recall::{Gains, Recall, recall, rotation_between};
 use crate::{Prop, PropMotion, PropShape, SimError, SimSettings, SimWarning};
 
@@ -222,6 +223,9 @@ pub struct SimWorld {
     applied: Vec<Applied>,
     /// Per body: released and pressed into the ground (see [`SimWorld::update_sunk`]).
     sunk: Vec<bool>,
+    /// Per template cell: its drawn polyhedron about its centroid (see
+    /// [`SimWorld::keep_above_ground`]).
+    outlines: Vec<Outline>,
     states: BodyStates,
     targets: Vec<TargetState>,
     props: Vec<PropBody>,
@@ -319,6 +323,7 @@ impl SimWorld {
             controls: BodyControls::default(),
             applied: Vec::new(),
             sunk: Vec::new(),
+            outlines: (0..tessellation.len()).map(|c| Outline::of(tessellation, c)).collect(),
             states: BodyStates::default(),
             targets: Vec::new(),
             props: Vec::new(),
@@ -631,6 +636,7 @@ impl SimWorld {
 
         let recalled = std::time::Instant::now();
         self.physics.step();
+        self.keep_above_ground();
         self.steps += 1;
         let stepped = std::time::Instant::now();
         let (pairs, touching) = self.read_back();
@@ -709,6 +715,74 @@ impl SimWorld {
             ),
         };
         InteractionGroups::new(member, filter & !apart, InteractionTestMode::And)
+    }
+
+    /// Lifts every released, colliding cell whose drawn polyhedron reaches deeper into the
+    /// ground than [`GROUND_KEEP`] of its allowance ([`crate::ground`]) back toward that depth,
+    /// and stops its fall. rapier's contacts alone let cells through: a cell released below
+    /// the surface (tracked feet dip into the ground, and attached cells do not feel it) is
+    /// pushed out at the solver's correction speed, a few centimetres per second, and cells
+    /// pressed by a pile or by attached limbs give way. In the demo, before this, 219 released
+    /// cells were more than 5 cm deep at 1.75 s. The lift never takes the collider out of
+    /// contact ([`GROUND_CONTACT`] of the allowance stays in the ground): a cell lifted clear
+    /// of it would hover, frictionless, and slide. The lift moves the body, so the recorded
+    /// frame is already within the bound; contacts with the cells above it then resolve as
+    /// usual. The potential energy of the lift comes out of the cell's kinetic energy, so the
+    /// lift never adds energy. A sleeping cell is lifted without waking it (it does not sink
+    /// while asleep).
+    fn keep_above_ground(&mut self) {
+        if self.settings.ground.is_none() {
+            return;
+        }
+        let ground = self.settings.ground_height;
+        for b in 0..self.handles.len() {
+            let Some((handle, _)) = self.handles[b] else { continue };
+            let c = &self.controls;
+            if c.attached[b] || !c.collides[b] || c.hidden[b] {
+                continue;
+            }
+            let cell = self.states.cell[b] as usize;
+            let (Some(outline), Some(Some(shape))) =
+                (self.outlines.get(cell), self.shapes.get(cell))
+            else {
+                continue;
+            };
+            let allowance = ground_allowance(outline.diameter);
+            let keep = GROUND_KEEP * allowance;
+            let rb = &mut self.physics.bodies[handle];
+            let t = rb.translation();
+            // Far above the ground: no vertex can reach it.
+            if t.y - 0.5 * outline.diameter > ground - keep {
+                continue;
+            }
+            let rotation = *rb.rotation();
+            let drawn = ground - (t.y + outline.lowest(rotation));
+            if drawn <= keep {
+                continue;
+            }
+            let collider = shape.shape.as_support_map().map_or(drawn, |m| {
+                let lowest = m.local_support_point(rotation.inverse() * Vec3::NEG_Y);
+                ground - (t.y + (rotation * lowest).y)
+            });
+            let lift = (drawn - keep).min(collider - GROUND_CONTACT * allowance);
+            if lift <= 0.0 {
+                continue;
+            }
+            rb.set_translation(t + Vec3::Y * lift, false);
+            // The lift is paid for by the cell's own motion: its fall into the ground stops,
+            // and the potential energy it gains comes out of its kinetic energy, so the
+            // ground never adds energy (a cell rocking on it would otherwise be pumped).
+            let mut v = rb.linvel();
+            v.y = v.y.max(0.0);
+            let w = rb.angvel();
+            let mass = shape.mass();
+            let kinetic =
+                0.5 * mass * v.length_squared() + 0.5 * w.dot(shape.world_inertia(rotation) * w);
+            let paid = mass * self.settings.gravity.length() * lift;
+            let scale = if kinetic > paid { ((kinetic - paid) / kinetic).sqrt() } else { 0.0 };
+            rb.set_linvel(v * scale, false);
+            rb.set_angvel(w * scale, false);
+        }
     }
 
     /// Marks released cells whose centroid went below the ground as sunk, and clears the mark

@@ -2,7 +2,8 @@
 //! a CVT do: 40 to 75 vertices) sink into the ground under a pile and stay there, a whole
 //! cell below it, while rapier pushes overlaps apart at most at its default speed of 3 length
 //! units per second (0.15 m/s for 5 cm cells). With `SimSettings::max_correction_speed` at
-//! 1 m/s, or with simplified colliders (`SimSettings::collider_vertices`), they rest on it.
+//! 1 m/s, or with simplified colliders (`SimSettings::collider_vertices`), they rest on it;
+//! with the defaults, the world's lift out of the ground (`tessera_sim::ground`) holds them.
 // Tests may unwrap (house rule); clippy only exempts `#[test]` functions themselves.
 #![allow(clippy::unwrap_used)]
 
@@ -62,7 +63,9 @@ fn cells_with_dense_coplanar_vertices_rest_on_the_ground() {
          {simple:.4} m (12-vertex hulls), {default:.4} m (defaults)",
         tess.len()
     );
-    // Resting cells of 5 cm have their centroids 1 to 2.5 cm above the ground.
+    // Resting cells of 5 cm have their centroids 1 to 2.5 cm above the ground. With the
+    // defaults too since the world lifts released cells out of the ground (issue 18).
     assert!(corrected > 0.01, "{corrected}");
     assert!(simple > 0.01, "{simple}");
+    assert!(default > 0.01, "{default}");
 }

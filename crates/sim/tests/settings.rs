@@ -138,7 +138,7 @@ fn a_bad_value_names_its_key() {
         // Issue 18: 1e-9 gave a one-frame animation, 1e9 simulated for minutes.
         (SimSettings { step_hz: 1e-9, ..d() }, "step_hz"),
         (SimSettings { step_hz: 1e9, ..d() }, "step_hz"),
-        (SimSettings { step_hz: 9.9, ..d() }, "step_hz"),
+        (SimSettings { step_hz: 29.9, ..d() }, "step_hz"),
         (SimSettings { substeps: 0, ..d() }, "substeps"),
         (SimSettings { gravity: Vec3::NAN, ..d() }, "gravity"),
         (SimSettings { threads: 5000, ..d() }, "threads"),
@@ -155,6 +155,21 @@ fn a_bad_value_names_its_key() {
         (
             SimSettings {
                 recall: RecallSettings { damping_ratio: f64::NAN, ..Default::default() },
+                ..d()
+            },
+            "recall.damping_ratio",
+        ),
+        // Issue 18: the recall had no upper bound (1e200 Hz overflows the spring constant).
+        (
+            SimSettings {
+                recall: RecallSettings { stiffness_hz: 1000.5, ..Default::default() },
+                ..d()
+            },
+            "recall.stiffness_hz",
+        ),
+        (
+            SimSettings {
+                recall: RecallSettings { damping_ratio: 10.5, ..Default::default() },
                 ..d()
             },
             "recall.damping_ratio",

@@ -85,6 +85,13 @@ pub fn print_report(r: &RunReport) {
         r.recorded_frames,
         r.released
     );
+    if let Some(g) = r.ground.filter(|g| g.measured > 0) {
+        crate::outln!(
+            "  released cells in the ground: deepest {:.1} mm, {:.2} of the allowance (5% of a cell's diameter, at most 1 cm)",
+            g.deepest * 1000.0,
+            g.worst_share
+        );
+    }
     crate::outln!(
         "  {:<10} {:>9} {:>9} {:>7} {:>9}  detail",
         "stage",

@@ -162,6 +162,7 @@ fn sim_key(scene: &Scene, track: u64, template: u64) -> u64 {
     k.u64(track)
         .u64(template)
         .str("simulate")
+        .u64(u64::from(tessera_sim::SIM_REVISION))
         .json(&sim)
         .str(&format!("{settings:?}"))
         .json(&scene.props)

@@ -33,6 +33,10 @@ pub(crate) fn run(
     run.report.bodies = recording.body_count();
     run.report.recorded_frames = recording.frame_count();
     run.report.released = released_at_end(&recording);
+    let settings = run.scene.sim_settings();
+    run.report.ground = settings
+        .ground
+        .map(|_| tessera_sim::released_ground_depth(template, &recording, settings.ground_height));
     Ok(recording)
 }
 
