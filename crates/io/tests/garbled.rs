@@ -1,7 +1,7 @@
 //! Truncated and garbled versions of valid files: the readers return an error (or, where the
 //! damaged bytes still form a valid file, a valid result), and never panic. A small in-test
 //! mutation loop over the same entry points as the cargo-fuzz targets in `fuzz/` (`ply`,
-//! `obj`, `off`, `gltf`, `tessellation`), seeded, so that every run tries the same inputs.
+//! `obj`, `off`, `gltf`, `tessellation`, `tracks`), seeded, so that every run tries the same inputs.
 
 // Tests may unwrap: a failure is the report.
 #![allow(clippy::unwrap_used)]
@@ -275,5 +275,62 @@ fn tessellation_random_mutations_never_panic() {
     }
     let (runs, ok) = fuzz(&seeds, read_cells, 19, 20_000, 3.0);
     assert!(runs > 100, "only {runs} mutations ran");
+    assert!(ok > 0, "no mutation of {runs} read");
+}
+
+/// What the `tracks` fuzz target does: read the bytes as given, then with their checksum made
+/// right (so that mutations reach the body); what reads writes back to bytes that read the
+/// same. Returns whether the fixed bytes read.
+fn read_track_file(bytes: &[u8]) -> bool {
+    let _ = tessera_io::read_tracks_from_bytes(bytes, "f.tracks");
+    if bytes.len() < 4 {
+        return false;
+    }
+    let mut fixed = bytes.to_vec();
+    let body = fixed.len() - 4;
+    let crc = tessera_io::tracks::crc32(&fixed[..body]);
+    fixed[body..].copy_from_slice(&crc.to_le_bytes());
+    match tessera_io::read_tracks_from_bytes(&fixed, "f.tracks") {
+        Ok(record) => {
+            let written = tessera_io::tracks_to_bytes(&record).unwrap();
+            let again = tessera_io::read_tracks_from_bytes(&written, "again.tracks").unwrap();
+            assert_eq!(tessera_io::tracks_to_bytes(&again).unwrap(), written);
+            true
+        }
+        Err(e) => {
+            assert!(e.to_string().starts_with("f.tracks"), "{e}");
+            false
+        }
+    }
+}
+
+#[test]
+fn track_file_random_mutations_never_panic() {
+    use glam::Quat;
+    use tessera_core::{CellTracks, FrameStamp, RigidPose};
+    let (cells, frames) = (3, 4);
+    let poses = (0..cells * frames)
+        .map(|i| RigidPose {
+            translation: Vec3::new(i as f32 * 0.1, 1.0, -0.5),
+            rotation: Quat::from_rotation_y(i as f32 * 0.3),
+        })
+        .collect();
+    let stamps = (0..frames as i64).map(|f| FrameStamp { number: f + 1, time: f as f64 / 50.0 });
+    let record = tessera_io::TrackRecord {
+        tracks: CellTracks { cell_count: cells, fps: 50.0, stamps: stamps.collect(), poses },
+        template_index: 0,
+        cell_patch: vec![0, 0, 1],
+        cell_error: vec![0.001, f32::NAN, 0.002],
+        frame_status: vec![0, 1, 2, 3],
+        frame_surface_rms: vec![0.0; frames],
+        frame_inner_rms: vec![0.0; frames],
+        frame_outlier_fraction: vec![0.0; frames],
+        info: "cells 3, seed 1".into(),
+    };
+    let bytes = tessera_io::tracks_to_bytes(&record).unwrap();
+    assert!(read_track_file(&bytes));
+    let (runs, ok) = fuzz(&[(bytes, 0..0)], read_track_file, 20, 20_000, 3.0);
+    assert!(runs > 100, "only {runs} mutations ran");
+    // A changed pose or time still reads once the checksum is made right.
     assert!(ok > 0, "no mutation of {runs} read");
 }

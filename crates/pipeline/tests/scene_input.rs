@@ -71,3 +71,94 @@ fn effect_and_region_errors_come_before_any_stage() {
     let (line, key, _) = scene_error(&text);
     assert_eq!((line, key.as_str()), (6, "effects[0].cells.region.radius"));
 }
+
+/// What the `scene` fuzz target (`fuzz/fuzz_targets/scene.rs`) checks, on one text.
+fn parse_checked(text: &str) -> bool {
+    match Scene::parse(text, "fuzz.toml") {
+        Ok(scene) => {
+            assert_eq!(Scene::parse(text, "fuzz.toml").ok(), Some(scene), "{text}");
+            true
+        }
+        Err(PipelineError::Scene { line, message, .. }) => {
+            assert!(line >= 1 && line <= text.lines().count() + 1, "line {line}: {text}");
+            assert!(message.chars().count() <= 1000, "{message}");
+            false
+        }
+        Err(other) => panic!("a scene error without its line and key: {other}\n{text}"),
+    }
+}
+
+/// One to four edits of a scene's lines: a line deleted, doubled or cut, a value replaced by
+/// one that breaks parsers, a character inserted.
+fn mutate_scene(rng: &mut tessera_core::Rng, lines: &mut Vec<String>) {
+    const VALUES: [&str; 14] = [
+        "0",
+        "-1",
+        "1e999",
+        "nan",
+        "-inf",
+        "18446744073709551616",
+        "\"\"",
+        "\"x\\u0000y\"",
+        "[]",
+        "{}",
+        "true",
+        "[1, 2]",
+        "{ kind = \"top\" }",
+        "\"builtin:nothing\"",
+    ];
+    for _ in 0..1 + rng.below(4) {
+        if lines.is_empty() {
+            return;
+        }
+        let i = rng.below(lines.len() as u64) as usize;
+        match rng.below(6) {
+            0 => {
+                lines.remove(i);
+            }
+            1 => lines.insert(i, lines[i].clone()),
+            2 => {
+                let cut = rng.below(lines[i].len() as u64 + 1) as usize;
+                let cut = (0..=cut).rev().find(|&k| lines[i].is_char_boundary(k)).unwrap_or(0);
+                lines[i].truncate(cut);
+            }
+            3 => {
+                let at = (0..=rng.below(lines[i].len() as u64 + 1) as usize)
+                    .rev()
+                    .find(|&k| lines[i].is_char_boundary(k))
+                    .unwrap_or(0);
+                let c = "[]{}=\".,#\n'\\é".chars().nth(rng.below(13) as usize).unwrap_or('=');
+                lines[i].insert(at, c);
+            }
+            _ => {
+                if let Some(eq) = lines[i].find('=') {
+                    let value = VALUES[rng.below(VALUES.len() as u64) as usize];
+                    let key = lines[i][..eq].to_string();
+                    lines[i] = format!("{key}= {value}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn scene_random_mutations_never_panic() {
+    let demo =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/demo.toml"))
+            .unwrap();
+    assert!(parse_checked(&demo), "the demo scene parses");
+    let seeds = [demo, format!("{HEAD}[cvt]\ncells = 300\n[[effects]]\nkind = \"heat\"\n")];
+    let mut rng = tessera_core::Rng::new(18);
+    let start = std::time::Instant::now();
+    let (mut runs, mut ok) = (0, 0);
+    while runs < 5000 && start.elapsed().as_secs_f64() < 3.0 {
+        let seed = &seeds[rng.below(seeds.len() as u64) as usize];
+        let mut lines: Vec<String> = seed.lines().map(str::to_string).collect();
+        mutate_scene(&mut rng, &mut lines);
+        ok += usize::from(parse_checked(&lines.join("\n")));
+        runs += 1;
+    }
+    assert!(runs > 100, "only {runs} mutations ran");
+    // Some mutations leave a valid scene (a comment cut): the loop reaches the success path.
+    assert!(ok > 0 && ok < runs, "{ok} of {runs} mutations parsed");
+}
