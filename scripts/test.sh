@@ -61,4 +61,22 @@ say "embed: the facade from outside the workspace"
 cp Cargo.lock embed/Cargo.lock
 CARGO_TARGET_DIR="$PWD/target" cargo run --profile ci --offline --manifest-path embed/Cargo.toml
 
+say "fuzz targets: a few seconds each"
+# Built like embed/ (the root lock copied in, the shared target folder), without a sanitizer:
+# libFuzzer then mutates blind, which is enough to keep every target building and running.
+# The real runs are `cargo +nightly fuzz run TARGET` (fuzz/Cargo.toml).
+cp Cargo.lock fuzz/Cargo.lock
+CARGO_TARGET_DIR="$PWD/target" cargo build --profile ci --manifest-path fuzz/Cargo.toml --bins
+seeds="$(mktemp -d)"
+cp assets/*.toml "$seeds/"
+for target in ply obj off gltf tessellation tracks scene; do
+  corpus="$(mktemp -d)"
+  [ "$target" = scene ] && cp "$seeds"/*.toml "$corpus/"
+  "target/ci/$target" -max_total_time=3 -rss_limit_mb=2048 -max_len=65536 "$corpus" 2>"$corpus.log" \
+    || { tail -n 40 "$corpus.log"; echo "fuzz target $target failed" >&2; exit 1; }
+  echo "$target: $(grep -o 'Done [0-9]* runs' "$corpus.log" || echo 'ran')"
+  rm -rf "$corpus" "$corpus.log"
+done
+rm -rf "$seeds"
+
 say "all checks passed"

@@ -12,9 +12,10 @@ fuzz_target!(|data: &[u8]| {
         Ok(scene) => {
             assert_eq!(Scene::parse(text, "fuzz.toml").ok(), Some(scene), "parsing is a function");
         }
-        Err(PipelineError::Scene { line, message, .. }) => {
+        Err(PipelineError::Scene { line, key, message, .. }) => {
             assert!(line >= 1 && line <= text.lines().count() + 1, "line {line}");
             assert!(message.chars().count() <= 1000, "{} characters", message.chars().count());
+            assert!(key.chars().count() <= 1000, "{} characters of key", key.chars().count());
         }
         Err(other) => panic!("a scene error without its line and key: {other}"),
     }

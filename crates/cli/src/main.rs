@@ -74,7 +74,26 @@ fn clap_exit(e: &clap::Error) -> ExitCode {
     }
 }
 
+/// Mesa's Vulkan device-select layer (an implicit layer of the Vulkan loader) connects to a
+/// Wayland display to choose the default GPU and, without a session, prints "XDG_RUNTIME_DIR
+/// is invalid or not set in the environment" twice before every headless render. Without a
+/// session (no `XDG_RUNTIME_DIR`) there is no display to choose by, so the layer is switched
+/// off (`NODEVICE_SELECT=1`) unless the user set that variable; wgpu chooses the adapter.
+fn quiet_headless_vulkan() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none()
+        && std::env::var_os("NODEVICE_SELECT").is_none()
+    {
+        // SAFETY: called first in `main`, before any other thread exists, so nothing reads
+        // or writes the environment at the same time.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::env::set_var("NODEVICE_SELECT", "1");
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_headless_vulkan();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return clap_exit(&e),

@@ -4,7 +4,9 @@
 //!   closes the pipe early) exits 0 quietly, as Unix tools do;
 //! - `tessera cvt cap/frame.####.ply --out cap/frame.####.ply` refuses before writing
 //!   anything, and the capture is unchanged;
-//! - `tessera track --surface-points 0` is refused before any file is read.
+//! - `tessera track --surface-points 0` is refused before any file is read;
+//! - a headless `tessera render` without a desktop session prints no "XDG_RUNTIME_DIR is
+//!   invalid" lines (Mesa's device-select layer).
 
 // Helpers outside #[test] functions unwrap too: a failure there is the test failing.
 #![allow(clippy::unwrap_used)]
@@ -127,4 +129,26 @@ fn tessera_tessellates_its_own_capture() {
         "-q",
     ]);
     assert!(dir.path().join("t.ply").is_file());
+}
+
+#[test]
+fn a_headless_render_prints_no_session_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_tessera"))
+        .current_dir(dir.path())
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .env_remove("WAYLAND_DISPLAY")
+        .args(["render", "builtin", "--frames", "1", "--cells", "300", "--quiet"])
+        .args(["--width", "64", "--height", "64", "--out", "f.####.png"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    if !run.status.success() && err.contains("adapter") {
+        eprintln!("skipped: no GPU adapter (install Mesa lavapipe): {err}");
+        return;
+    }
+    assert!(run.status.success(), "{err}");
+    assert!(dir.path().join("f.0001.png").exists());
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
 }

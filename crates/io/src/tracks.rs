@@ -309,7 +309,8 @@ fn parse(bytes: &[u8], path: &Path) -> Result<TrackRecord, IoError> {
             ),
         ));
     }
-    if frames > 0 && tpl >= frames as u64 {
+    // No frames: no template frame either (index 0, as the writer stores it).
+    if tpl >= (frames as u64).max(1) {
         return Err(header(32, format!("template index {tpl} of {frames} frames")));
     }
     let info = String::from_utf8(r.take(info_len).to_vec())

@@ -334,3 +334,17 @@ fn track_file_random_mutations_never_panic() {
     // A changed pose or time still reads once the checksum is made right.
     assert!(ok > 0, "no mutation of {runs} read");
 }
+
+#[test]
+fn a_track_file_without_frames_has_no_template_frame() {
+    // Found by `cargo fuzz run tracks`: no frames, template index 8388608, a valid checksum;
+    // it read, and the writer then refused the record it had read.
+    let mut bytes = tessera_io::tracks_to_bytes(&tessera_io::TrackRecord::default()).unwrap();
+    bytes[32..40].copy_from_slice(&8_388_608u64.to_le_bytes());
+    let body = bytes.len() - 4;
+    let crc = tessera_io::tracks::crc32(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    let e = tessera_io::read_tracks_from_bytes(&bytes, "f.tracks").unwrap_err();
+    assert!(e.to_string().contains("template index 8388608 of 0 frames"), "{e}");
+    assert!(!read_track_file(&bytes));
+}

@@ -404,11 +404,12 @@ fn line_of(text: &str, path: &[Seg]) -> usize {
 }
 
 fn scene_error(file: &str, text: &str, path: &[Seg], message: impl Into<String>) -> PipelineError {
+    // A bad value or key quoted in the message is not echoed whole.
     PipelineError::Scene {
         file: file.to_string(),
         line: line_of(text, path),
-        key: path_string(path),
-        message: message.into(),
+        key: cut(&path_string(path)),
+        message: cut(&message.into()),
     }
 }
 
@@ -521,11 +522,15 @@ pub fn failing_key(
 /// Strips toml's own location decoration from a message (the scene error adds its own).
 fn clean(message: &str) -> String {
     let first = message.lines().find(|l| !l.trim().is_empty()).unwrap_or(message);
-    let first = first.trim().trim_start_matches("TOML parse error").trim();
-    // A megabyte-long bad value is not echoed whole.
-    match first.char_indices().nth(MAX_MESSAGE_CHARS) {
-        Some((cut, _)) => format!("{}... ({} more bytes)", &first[..cut], first.len() - cut),
-        None => first.to_string(),
+    cut(first.trim().trim_start_matches("TOML parse error").trim())
+}
+
+/// `text` cut to [`MAX_MESSAGE_CHARS`] characters: a megabyte-long bad value is not echoed
+/// whole.
+fn cut(text: &str) -> String {
+    match text.char_indices().nth(MAX_MESSAGE_CHARS) {
+        Some((at, _)) => format!("{}... ({} more bytes)", &text[..at], text.len() - at),
+        None => text.to_string(),
     }
 }
 
@@ -581,7 +586,7 @@ impl Scene {
             return Err(PipelineError::Scene {
                 file: file.into(),
                 line,
-                key: key_on_line(text, line).unwrap_or_else(|| "(document)".into()),
+                key: key_on_line(text, line).map_or_else(|| "(document)".into(), |k| cut(&k)),
                 message: clean(e.message()),
             });
         }
@@ -590,7 +595,7 @@ impl Scene {
             PipelineError::Scene {
                 file: file.into(),
                 line,
-                key: key_on_line(text, line).unwrap_or_else(|| "(document)".into()),
+                key: key_on_line(text, line).map_or_else(|| "(document)".into(), |k| cut(&k)),
                 message: clean(e.message()),
             }
         })?;

@@ -79,9 +79,10 @@ fn parse_checked(text: &str) -> bool {
             assert_eq!(Scene::parse(text, "fuzz.toml").ok(), Some(scene), "{text}");
             true
         }
-        Err(PipelineError::Scene { line, message, .. }) => {
+        Err(PipelineError::Scene { line, key, message, .. }) => {
             assert!(line >= 1 && line <= text.lines().count() + 1, "line {line}: {text}");
             assert!(message.chars().count() <= 1000, "{message}");
+            assert!(key.chars().count() <= 1000, "{} characters of key", key.chars().count());
             false
         }
         Err(other) => panic!("a scene error without its line and key: {other}\n{text}"),
@@ -161,4 +162,15 @@ fn scene_random_mutations_never_panic() {
     assert!(runs > 100, "only {runs} mutations ran");
     // Some mutations leave a valid scene (a comment cut): the loop reaches the success path.
     assert!(ok > 0 && ok < runs, "{ok} of {runs} mutations parsed");
+}
+
+#[test]
+fn a_long_bad_source_or_key_is_not_echoed_whole() {
+    // Found by `cargo fuzz run scene`: a bad `source` of 1300 characters came back whole.
+    let long = "#".repeat(100_000);
+    let (line, key, message) = scene_error(&format!("[input]\nsource = \"{long}\"\n"));
+    assert_eq!((line, key.as_str()), (2, "input.source"));
+    assert!(message.len() < 400, "{} bytes", message.len());
+    let (_, key, message) = scene_error(&format!("{HEAD}[cvt]\n{long} = 1\n").replace('#', "k"));
+    assert!(key.len() < 400 && message.len() < 400, "{} and {} bytes", key.len(), message.len());
 }
