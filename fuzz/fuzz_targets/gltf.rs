@@ -16,10 +16,6 @@ fuzz_target!(|data: &[u8]| {
             assert_eq!(asset.vertex_transforms(Some(c), t).expect("transforms").len(), n);
         }
     }
-    // TriMesh::merge_by_position (tessera-core) overflows its cell keys for coordinates past
-    // about 9e12 times the tolerance; the merge is tried within that range until it handles
-    // them.
-    if rest.positions.iter().all(|p| p.abs().max_element() < 1e6) {
-        let _ = asset.posed_mesh_merged(None, 0.0, 1e-6).expect("the merged rest pose");
-    }
+    // The merge takes coordinates of any size (its cell keys saturate).
+    let _ = asset.posed_mesh_merged(None, 0.0, 1e-6).expect("the merged rest pose");
 });

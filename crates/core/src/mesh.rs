@@ -140,15 +140,29 @@ impl TriMesh {
     /// closed surface.
     pub fn merge_by_position(&self, tolerance: f32) -> (TriMesh, Vec<u32>) {
         let cell = tolerance.max(f32::MIN_POSITIVE);
+        // Grid cells of the tolerance's size, keyed by integers; a point too far out for an
+        // integer key (past about 4e18 tolerances, or not finite) merges only with points of
+        // exactly its coordinates, so neither the keys overflow nor one saturated cell
+        // collects every far point (a quadratic search).
+        const MAX_KEY: f32 = 4.0e18;
         let key = |p: Vec3| {
             let q = (p / cell).floor();
-            (q.x as i64, q.y as i64, q.z as i64)
+            (q.abs().max_element() < MAX_KEY).then_some((q.x as i64, q.y as i64, q.z as i64))
         };
         let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
+        let mut far: HashMap<[u32; 3], u32> = HashMap::new();
         let mut positions: Vec<Vec3> = Vec::new();
         let mut remap = Vec::with_capacity(self.positions.len());
         for &p in &self.positions {
-            let (kx, ky, kz) = key(p);
+            let Some((kx, ky, kz)) = key(p) else {
+                let next = positions.len() as u32;
+                let j = *far.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).or_insert(next);
+                if j == next {
+                    positions.push(p);
+                }
+                remap.push(j);
+                continue;
+            };
             let mut found = None;
             'search: for dx in -1..=1 {
                 for dy in -1..=1 {
@@ -321,6 +335,20 @@ pub(crate) mod tests {
         let mut m = cube();
         m.triangles[0] = [0, 3, 2];
         assert!(m.topology().misoriented_edges > 0);
+    }
+
+    #[test]
+    fn merge_by_position_takes_coordinates_of_any_size() {
+        // 1e30 / 1e-6 is past any integer key; the neighbours' keys overflowed before. Far
+        // points merge only when equal, near ones as usual.
+        let far = Vec3::splat(1e30);
+        let m = TriMesh {
+            positions: vec![far, Vec3::splat(-1e30), far, Vec3::ZERO, Vec3::splat(1e-7)],
+            triangles: vec![[0, 1, 3], [2, 1, 4]],
+        };
+        let (merged, remap) = m.merge_by_position(1e-6);
+        assert_eq!(remap, vec![0, 1, 0, 2, 2]);
+        assert_eq!(merged.positions.len(), 3);
     }
 
     #[test]

@@ -114,13 +114,9 @@ fn read_gltf(bytes: &[u8]) -> bool {
             assert_eq!(asset.vertex_transforms(Some(c), t).unwrap().len(), n);
         }
     }
-    // TriMesh::merge_by_position (tessera-core) overflows its cell keys for coordinates past
-    // about 9e12 times the tolerance (a panic with overflow checks on), so the merge is only
-    // tried within that range until core handles it.
-    if rest.positions.iter().all(|p| p.abs().max_element() < 1e6) {
-        let (merged, remap) = asset.posed_mesh_merged(None, 0.0, 1e-6).unwrap();
-        assert!(remap.iter().all(|&m| (m as usize) < merged.positions.len().max(1)));
-    }
+    // The merge takes coordinates of any size (its cell keys saturate).
+    let (merged, remap) = asset.posed_mesh_merged(None, 0.0, 1e-6).unwrap();
+    assert!(remap.iter().all(|&m| (m as usize) < merged.positions.len().max(1)));
     true
 }
 
