@@ -203,12 +203,16 @@ struct PropBody {
 ///
 /// let (tess, tracks) = synthetic::runner(&synthetic::RunnerSettings { cells: 60, ..Default::default() });
 /// let mut world = SimWorld::new(&tess, &tracks, &SimSettings { threads: 1, ..Default::default() })?;
-/// world.controls_mut().attached[0] = false; // let one cell fall
+/// // The highest cell's centroid, then every cell let go: the figure collapses.
+/// let top = (0..tess.len()).max_by(|&a, &b| tess.centroids[a].y.total_cmp(&tess.centroids[b].y));
+/// let top = top.unwrap_or(0);
+/// let height = |world: &SimWorld| world.bodies().pose[top].transform_point(tess.centroids[top].as_vec3()).y;
+/// let before = height(&world);
+/// world.controls_mut().attached.fill(false);
 /// for _ in 0..30 {
 ///     world.step()?;
 /// }
-/// let cells = world.bodies();
-/// assert!(cells.pose[0].translation.y < tracks.poses[0].translation.y);
+/// assert!(height(&world) < before - 0.3);
 /// # Ok::<(), tessera_sim::SimError>(())
 /// ```
 pub struct SimWorld {
