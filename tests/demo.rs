@@ -16,6 +16,7 @@ use tessera_pipeline::{
     PipelineError, Progress, RunOptions, RunReport, Scene, Stage, StageStatus, run_scene,
 };
 
+use tessera_test_support::files_under;
 use tessera_test_support::vat::Vat;
 
 /// The reduced demo: small and quick, the same stages and outputs as `tessera demo`.
@@ -56,25 +57,6 @@ fn recording(scene: &Scene, report: &RunReport) -> SimRecording {
         Lookup::Hit(bytes) => tessera_sim::decode(&bytes).unwrap(),
         other => panic!("no recording in the cache: {other:?}"),
     }
-}
-
-/// Every file under `dir` with its bytes, sorted.
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut all = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let bytes = std::fs::read(&p).unwrap();
-                all.push((p, bytes));
-            }
-        }
-    }
-    all.sort();
-    all
 }
 
 fn root() -> PathBuf {
@@ -193,16 +175,16 @@ fn reduced_demo_writes_every_format_and_each_opens() {
     assert!((reported.worst_share - ground.worst_share).abs() < 1e-3, "{reported:?}");
 
     // A second run takes everything from the cache and leaves the outputs as they were.
-    let before = snapshot(&out);
+    let before = files_under(&out);
     let again = run(&scene);
     assert!(status(&again).iter().all(|(_, s)| *s == StageStatus::Cached), "{:#?}", again.stages);
-    assert_eq!(snapshot(&out), before);
+    assert_eq!(files_under(&out), before);
     // A damaged output is written again, the same bytes as before.
     std::fs::write(out.join("demo.usda"), b"#usda 1.0\n").unwrap();
     let repaired = run(&scene);
     assert_eq!(repaired.stage(Stage::Export).unwrap().status, StageStatus::Computed);
     assert_eq!(repaired.stage(Stage::Simulate).unwrap().status, StageStatus::Cached);
-    assert_eq!(snapshot(&out), before);
+    assert_eq!(files_under(&out), before);
 }
 
 #[test]
@@ -360,7 +342,7 @@ fn bad_scene_files_name_the_key_and_line_and_keep_the_cache() {
     let scene = small_scene(dir.path());
     run(&scene);
     let cache = dir.path().join("cache");
-    let before = snapshot(&cache);
+    let before = files_under(&cache);
     let good = toml::to_string(&scene).unwrap();
     let line_of = |text: &str, needle: &str| {
         text.lines().position(|l| l.starts_with(needle)).map(|i| i + 1).unwrap()
@@ -413,7 +395,7 @@ fn bad_scene_files_name_the_key_and_line_and_keep_the_cache() {
     assert!(e.to_string().contains("frame 200"), "{e}");
 
     // Nothing cached was lost, and the good scene still runs from the cache.
-    assert_eq!(snapshot(&cache), before);
+    assert_eq!(files_under(&cache), before);
     let again = run(&scene);
     assert!(status(&again).iter().all(|(_, s)| *s == StageStatus::Cached), "{:#?}", again.stages);
 }

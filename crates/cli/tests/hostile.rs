@@ -174,22 +174,14 @@ fn cases() -> Vec<Case> {
 
 /// Files under `dir` that look like an unfinished write.
 fn leftovers(dir: &Path) -> Vec<String> {
-    let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let name = p.file_name().unwrap().to_string_lossy().into_owned();
-                if name.contains(".partial") || name.contains(".tmp") {
-                    found.push(p.display().to_string());
-                }
-            }
-        }
-    }
-    found
+    tessera_test_support::files_under(dir)
+        .into_iter()
+        .filter(|(p, _)| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            name.contains(".partial") || name.contains(".tmp")
+        })
+        .map(|(p, _)| p.display().to_string())
+        .collect()
 }
 
 #[test]

@@ -76,3 +76,24 @@ pub fn round_trip<T: Serialize + DeserializeOwned>(value: &T) -> (T, toml::Table
     let table = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
     (back, table)
 }
+
+/// Every regular file under `dir` (recursively) with its bytes, sorted by path: a snapshot of
+/// an output or cache folder to compare before and after. Panics on an unreadable folder.
+#[allow(clippy::unwrap_used)] // test code: a failure is the report
+pub fn files_under(dir: &std::path::Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    let mut all = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let bytes = std::fs::read(&p).unwrap();
+                all.push((p, bytes));
+            }
+        }
+    }
+    all.sort();
+    all
+}
