@@ -314,6 +314,12 @@ pub struct OutputsSection {
     pub usd: bool,
     /// Rigid VAT textures under `vat/` (default true).
     pub vat: bool,
+    /// The engine whose SideFX Labs material plays the VAT: `houdini` (tessera's axes),
+    /// `unity` (X mirrored) or `unreal` (Z up, centimetres) (default `houdini`).
+    pub vat_engine: crate::export::VatEngine,
+    /// The VAT textures' width, texels: more cells wrap onto more rows per frame; 1 to 8192
+    /// (default 1024, Labs' default). A texture that would grow taller than 8192 widens.
+    pub vat_width: usize,
     /// Per-frame meshes under `meshes/`: `ply`, `obj` or `none` (default `ply`).
     pub meshes: MeshesOutput,
     /// Per-frame Houdini points under `points/` (default true).
@@ -328,6 +334,8 @@ impl Default for OutputsSection {
             gltf: true,
             usd: true,
             vat: true,
+            vat_engine: crate::export::VatEngine::Houdini,
+            vat_width: 1024,
             meshes: MeshesOutput::Ply,
             points: true,
         }
@@ -823,6 +831,13 @@ impl Scene {
         let out = |k: &str| vec![key("outputs"), key(k)];
         if self.outputs.dir.trim().is_empty() {
             return Err((out("dir"), "must name a folder".into()));
+        }
+        let width = self.outputs.vat_width;
+        if !(1..=crate::export::VAT_MAX_SIZE).contains(&width) {
+            return Err((
+                out("vat_width"),
+                format!("{width}: must be between 1 and {} texels", crate::export::VAT_MAX_SIZE),
+            ));
         }
         let name = &self.outputs.name;
         // The longest output name is NAME + `_rot.exr` or `.manifest` inside `vat/`: 100

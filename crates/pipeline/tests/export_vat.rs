@@ -6,10 +6,32 @@ mod common;
 use tessera_test_support::vat as vat_decode;
 
 use common::*;
-use tessera_core::glam::{Quat, Vec3};
+use tessera_core::glam::{Mat3, Quat, Vec3};
 use tessera_core::{CellState, FrameStamp, SimRecording};
-use tessera_pipeline::export::{self, ExportInput, VatEncoding, VatPrecision, VatSettings};
-use vat_decode::Vat;
+use tessera_pipeline::export::{
+    self, ExportInput, VatEncoding, VatEngine, VatPrecision, VatSettings,
+};
+use vat_decode::{Client, Vat};
+
+/// The client that plays an engine preset's export.
+fn client(engine: VatEngine) -> Client {
+    match engine {
+        VatEngine::Houdini => Client::Houdini,
+        VatEngine::Unity => Client::Unity,
+        VatEngine::Unreal => Client::Unreal,
+    }
+}
+
+/// A rotation as it acts on the points the client's importer converted: `A R A^-1`, with `A`
+/// the importer's conversion (its linear part, without the unit scale).
+fn imported_rotation(client: Client, q: Quat) -> Quat {
+    let a = Mat3::from_cols(
+        client.import_point(Vec3::X).normalize(),
+        client.import_point(Vec3::Y).normalize(),
+        client.import_point(Vec3::Z).normalize(),
+    );
+    Quat::from_mat3(&(a * Mat3::from_quat(q) * a.inverse())).normalize()
+}
 
 /// Exports, decodes every vertex of every frame, and returns the largest error relative to
 /// the diagonal of the bounds.
@@ -29,7 +51,7 @@ fn round_trip(settings: &VatSettings) -> f32 {
     assert_eq!(s.files.len(), 4);
     assert_eq!(steps, FRAMES + 4);
     let name = &settings.name;
-    let vat = Vat::read(dir.path(), name);
+    let vat = Vat::read_as(dir.path(), name, client(settings.engine));
     assert_eq!(vat.labs["Frame Count"], FRAMES);
     assert_eq!(vat.labs["Houdini FPS"], FPS);
     assert_eq!(vat.hdr, settings.encoding == VatEncoding::Hdr);
@@ -48,11 +70,15 @@ fn round_trip(settings: &VatSettings) -> f32 {
     assert_eq!(vat.vertices.len(), BODIES * 24, "each body's cube: 6 faces of 4 own vertices");
 
     let mut worst = 0f32;
-    for (i, &p) in vat.vertices.iter().enumerate() {
+    // The rest mesh as stored (glTF's frame, which is the recording's).
+    let stored = Vat::read(dir.path(), name);
+    for (i, &p) in stored.vertices.iter().enumerate() {
         let body = i / 24;
         assert_eq!(vat.body_of(i), body, "texel of vertex {i}");
         let pivot = vat.pivot[i];
-        assert!((pivot - tess.centroids[rec.body_cell[body] as usize].as_vec3()).length() < 1e-6);
+        let centroid =
+            vat.client.import_point(tess.centroids[rec.body_cell[body] as usize].as_vec3());
+        assert!((pivot - centroid).length() < 1e-6 * centroid.length().max(1.0), "pivot {pivot}");
         for k in 0..FRAMES {
             let (played, scale) = vat.play(i, k);
             let hidden = rec.states[k * BODIES + body].contains(tessera_core::CellState::HIDDEN);
@@ -61,7 +87,8 @@ fn round_trip(settings: &VatSettings) -> f32 {
                 continue;
             }
             assert!((scale - 1.0).abs() < 1e-3, "scale {scale}");
-            let want = rec.poses[k * BODIES + body].transform_point(p);
+            // The recorded vertex, in the client's frame.
+            let want = vat.client.import_point(rec.poses[k * BODIES + body].transform_point(p));
             worst = worst.max((played - want).length() / vat.diagonal);
         }
     }
@@ -69,30 +96,42 @@ fn round_trip(settings: &VatSettings) -> f32 {
 }
 
 #[test]
-fn hdr_f32_textures_decode_to_the_recorded_poses() {
-    let worst = round_trip(&VatSettings::default());
-    eprintln!("VAT HDR f32: worst error {worst:e} of the bounds' diagonal");
-    assert!(worst < 1e-5, "{worst}");
+fn hdr_f32_textures_decode_to_the_recorded_poses_in_every_engine() {
+    for engine in VatEngine::ALL {
+        let worst = round_trip(&VatSettings { engine, ..Default::default() });
+        eprintln!("VAT HDR f32, {engine}: worst error {worst:e} of the bounds' diagonal");
+        assert!(worst < 1e-5, "{engine}: {worst}");
+    }
 }
 
 #[test]
 fn normalized_half_textures_decode_within_1e3_of_the_bounds() {
-    let s = VatSettings {
-        encoding: VatEncoding::Normalized,
-        precision: VatPrecision::F16,
-        ..Default::default()
-    };
-    let worst = round_trip(&s);
-    eprintln!("VAT normalized f16: worst error {worst:e} of the bounds' diagonal");
-    assert!(worst < 1e-3, "{worst}");
+    for engine in VatEngine::ALL {
+        let s = VatSettings {
+            encoding: VatEncoding::Normalized,
+            precision: VatPrecision::F16,
+            engine,
+            ..Default::default()
+        };
+        let worst = round_trip(&s);
+        eprintln!("VAT normalized f16, {engine}: worst error {worst:e} of the bounds' diagonal");
+        assert!(worst < 1e-3, "{engine}: {worst}");
+    }
 }
 
 #[test]
 fn many_pieces_wrap_onto_several_rows_per_frame() {
-    let s =
-        VatSettings { max_width: 2, name: "wrapped".into(), compress: false, ..Default::default() };
-    let worst = round_trip(&s);
-    assert!(worst < 1e-5, "{worst}");
+    for engine in VatEngine::ALL {
+        let s = VatSettings {
+            max_width: 2,
+            name: "wrapped".into(),
+            compress: false,
+            engine,
+            ..Default::default()
+        };
+        let worst = round_trip(&s);
+        assert!(worst < 1e-5, "{engine}: {worst}");
+    }
 }
 
 #[test]
@@ -117,6 +156,17 @@ fn bad_vat_settings_are_errors() {
     )
     .unwrap_err();
     assert!(matches!(err, export::ExportError::BadSetting { name: "name", .. }), "{err}");
+    // One frame: Labs' Unity material would collapse the pieces in the texture's bottom tenth.
+    let one = export::FrameRange { first: Some(FIRST), last: Some(FIRST) };
+    let err = export::export_vat(
+        &input,
+        &VatSettings { frames: one, ..Default::default() },
+        dir.path(),
+        None,
+    )
+    .unwrap_err();
+    assert!(matches!(err, export::ExportError::BadSetting { name: "frames", .. }), "{err}");
+    assert!(err.to_string().contains("at least 2 frames"), "{err}");
 }
 
 /// A deterministic generator (splitmix64) for the random rotations below.
@@ -190,32 +240,39 @@ fn random_rotations_decode_as_the_labs_shader_reads_them() {
         }
     }
     assert!(covered.iter().flatten().all(|&c| c), "every left-out component, both signs");
-    for encoding in [VatEncoding::Hdr, VatEncoding::Normalized] {
+    for (engine, encoding) in VatEngine::ALL
+        .into_iter()
+        .flat_map(|e| [(e, VatEncoding::Hdr), (e, VatEncoding::Normalized)])
+    {
         let dir = tempfile::tempdir().unwrap();
         let settings = VatSettings {
             name: "random".into(),
             encoding,
             precision: VatPrecision::F32,
+            engine,
             ..Default::default()
         };
         export::export_vat(&ExportInput::new(&tess, &rec), &settings, dir.path(), None).unwrap();
-        let vat = Vat::read(dir.path(), "random");
+        let vat = Vat::read_as(dir.path(), "random", client(engine));
+        // The recorded rotations and positions in the client's frame.
+        let seen =
+            |(q, p): (Quat, Vec3)| (imported_rotation(vat.client, q), vat.client.import_point(p));
         let (mut worst_deg, mut worst_pos) = (0f64, 0f32);
         for b in 0..PIECES {
             let vertex = b * 24;
             assert_eq!(vat.body_of(vertex), b);
             for k in 0..STEPS {
-                let (q0, p0) = truth[k * PIECES + b];
+                let (q0, p0) = seen(truth[k * PIECES + b]);
                 let plain = vat.sample(vertex, k, 0.0, false);
                 worst_deg = worst_deg.max(angle_deg(plain.rotation, q0));
                 worst_pos = worst_pos.max((plain.position - p0).length() / vat.diagonal);
                 for t in [0.0, 0.25, 0.5, 0.75] {
                     let s = vat.sample(vertex, k, t, true);
                     let finite = s.rotation.is_finite() && s.vertex.is_finite();
-                    assert!(finite, "{encoding:?}: NaN at piece {b}, frame {k}, t {t}");
+                    assert!(finite, "{engine} {encoding:?}: NaN at piece {b}, frame {k}, t {t}");
                     // The last frame holds its rotation (its position moves on toward the
                     // first frame, as the shader wraps).
-                    let Some(&(q1, p1)) = truth.get((k + 1) * PIECES + b) else {
+                    let Some((q1, p1)) = truth.get((k + 1) * PIECES + b).copied().map(seen) else {
                         worst_deg = worst_deg.max(angle_deg(s.rotation, q0));
                         continue;
                     };
@@ -228,9 +285,12 @@ fn random_rotations_decode_as_the_labs_shader_reads_them() {
             }
         }
         eprintln!(
-            "VAT {encoding:?}: worst rotation {worst_deg:.2e} deg, position {worst_pos:.1e} of the diagonal"
+            "VAT {engine} {encoding:?}: worst rotation {worst_deg:.2e} deg, position {worst_pos:.1e} of the diagonal"
         );
-        assert!(worst_deg <= 0.05, "{encoding:?}: rotation off by {worst_deg} deg");
-        assert!(worst_pos <= 1e-4, "{encoding:?}: position off by {worst_pos} of the diagonal");
+        assert!(worst_deg <= 0.05, "{engine} {encoding:?}: rotation off by {worst_deg} deg");
+        assert!(
+            worst_pos <= 1e-4,
+            "{engine} {encoding:?}: position off by {worst_pos} of the diagonal"
+        );
     }
 }

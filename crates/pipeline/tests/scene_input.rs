@@ -174,3 +174,21 @@ fn a_long_bad_source_or_key_is_not_echoed_whole() {
     let (_, key, message) = scene_error(&format!("{HEAD}[cvt]\n{long} = 1\n").replace('#', "k"));
     assert!(key.len() < 400 && message.len() < 400, "{} and {} bytes", key.len(), message.len());
 }
+
+#[test]
+fn vat_engine_and_width_are_checked_when_read() {
+    let scene = Scene::parse(
+        &format!("{HEAD}[outputs]\nvat_engine = \"unreal\"\nvat_width = 2048\n"),
+        "s.toml",
+    )
+    .unwrap();
+    assert_eq!(scene.outputs.vat_engine, tessera_pipeline::VatEngine::Unreal);
+    assert_eq!(scene.outputs.vat_width, 2048);
+    let (line, key, message) = scene_error(&format!("{HEAD}[outputs]\nvat_engine = \"blender\"\n"));
+    assert_eq!((line, key.as_str()), (5, "outputs.vat_engine"), "{message}");
+    assert!(message.contains("unity"), "the message names the choices: {message}");
+    for width in [0, 8193] {
+        let (line, key, message) = scene_error(&format!("{HEAD}[outputs]\nvat_width = {width}\n"));
+        assert_eq!((line, key.as_str()), (5, "outputs.vat_width"), "{message}");
+    }
+}

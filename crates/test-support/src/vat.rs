@@ -79,8 +79,38 @@ fn interframe(q0: Quat, q1: Quat, a: f32, t: f32, hdr: bool, min_x: f32) -> Quat
     Quat::from_vec4(v.normalize())
 }
 
+/// The program that plays the export: its glTF importer's conversion of the rest mesh and
+/// the way its Labs material reads the mesh's texture coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Client {
+    /// Houdini (and any reader in glTF's own frame): the mesh as stored, `v` from the top.
+    Houdini,
+    /// Unity: glTFast and UnityGLTF mirror X and flip `v` to `1 - v`; the Labs shader graph
+    /// reads the pivot as `(-uv2.x, uv3.x, 1 - uv3.y)` and the texel as
+    /// `v = 1 - ((1 - uv1.y) rf + (frame - 1) / N rf)`, `u = uv1.x cf`.
+    Unity,
+    /// Unreal: its glTF importer converts to `100 (x, z, y)` and keeps `v` from the top. Labs'
+    /// Unreal material is a binary asset: this decoder assumes it converts the pivot as the
+    /// importer converts the mesh and reads the texel like the Unity graph with `v` from the
+    /// top (an assumption, not read from the material).
+    Unreal,
+}
+
+impl Client {
+    /// What the client's glTF importer makes of a glTF position.
+    pub fn import_point(self, p: Vec3) -> Vec3 {
+        match self {
+            Client::Houdini => p,
+            Client::Unity => Vec3::new(-p.x, p.y, p.z),
+            Client::Unreal => Vec3::new(p.x, p.z, p.y) * 100.0,
+        }
+    }
+}
+
 /// One VAT export (`NAME_pos.exr`, `NAME_rot.exr`, `NAME_mesh.glb`, `NAME_data.json`), read.
 pub struct Vat {
+    /// Who plays it.
+    pub client: Client,
     /// The Labs metadata (first element of the JSON array).
     pub labs: serde_json::Value,
     /// tessera's own metadata (`[1]["tessera"]`).
@@ -91,22 +121,33 @@ pub struct Vat {
     pub hdr: bool,
     /// Texture rows per frame.
     pub rows_per_frame: usize,
+    /// Frames (the material's Frame Count).
+    pub frames: usize,
     pub positions_texture: Texture,
     pub rotations_texture: Texture,
-    /// The rest mesh's vertices.
+    /// The rest mesh's vertices, as the client imports them.
     pub vertices: Vec<Vec3>,
     /// Each vertex's texel column and row in the first frame.
     pub texel: Vec<(usize, usize)>,
-    /// Each vertex's pivot (uv2.x, uv3.x, uv3.y).
+    /// Each vertex's pivot, as the client's material reads it.
     pub pivot: Vec<Vec3>,
+    /// Each vertex's sample coordinate at frame 1, from the top of the texture.
+    from_top: Vec<f32>,
+    /// The fraction of the texture's rows in use (a flag in the bounds).
+    rows_used: f32,
     bound_min: Vec3,
     bound_max: Vec3,
     denominator: f32,
 }
 
 impl Vat {
-    /// Reads the export `name` in `dir`.
+    /// Reads the export `name` in `dir` as Houdini reads it.
     pub fn read(dir: &Path, name: &str) -> Vat {
+        Vat::read_as(dir, name, Client::Houdini)
+    }
+
+    /// Reads the export `name` in `dir` as `client` imports and plays it.
+    pub fn read_as(dir: &Path, name: &str, client: Client) -> Vat {
         let json: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.join(format!("{name}_data.json"))).unwrap())
                 .unwrap();
@@ -130,34 +171,66 @@ impl Vat {
         let hdr = (bound_max.z * 10.0).fract() >= 0.5;
         let y10 = bound_max.y * 10.0;
         let denominator = 1.0 - (y10 - y10.floor());
+        let rows_used = 1.0 - frac(-10.0 * bound_max.x);
+        let z10 = 10.0 * bound_min.z;
+        let columns_used = 1.0 - (z10.ceil() - z10);
         let positions_texture = read_exr(&dir.join(format!("{name}_pos.exr")));
         let rotations_texture = read_exr(&dir.join(format!("{name}_rot.exr")));
-        let rows_per_frame = tessera["rows_per_frame"].as_u64().unwrap() as usize;
+        let frames = labs["Frame Count"].as_u64().unwrap() as usize;
+        let rows_per_frame = positions_texture.height / frames.max(1);
 
         let (doc, buffers, _) = gltf::import(dir.join(format!("{name}_mesh.glb"))).unwrap();
         let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
         let reader = prim.reader(|b| Some(&buffers[b.index()]));
-        let vertices: Vec<Vec3> = reader.read_positions().unwrap().map(Vec3::from_array).collect();
-        let uv =
-            |set| -> Vec<[f32; 2]> { reader.read_tex_coords(set).unwrap().into_f32().collect() };
+        let vertices: Vec<Vec3> = reader
+            .read_positions()
+            .unwrap()
+            .map(|p| client.import_point(Vec3::from_array(p)))
+            .collect();
+        // The texture coordinates as the client's importer gives them to the material.
+        let uv = |set| -> Vec<[f32; 2]> {
+            let flip = client == Client::Unity;
+            reader
+                .read_tex_coords(set)
+                .unwrap()
+                .into_f32()
+                .map(|[u, v]| if flip { [u, 1.0 - v] } else { [u, v] })
+                .collect()
+        };
         let (uv1, uv2, uv3) = (uv(1), uv(2), uv(3));
         let (w, h) = (positions_texture.width as f32, positions_texture.height as f32);
-        let texel = uv1
-            .iter()
-            .map(|t| ((t[0] * w).floor() as usize, (t[1] * h).floor() as usize))
+        // The first frame's texel: the material's sample coordinate at frame 1, as a texel.
+        let (mut texel, mut from_top) = (Vec::new(), Vec::new());
+        for t in &uv1 {
+            let u = t[0] * columns_used;
+            let v = match client {
+                Client::Unity => (1.0 - t[1]) * rows_used,
+                Client::Houdini | Client::Unreal => t[1] * rows_used,
+            };
+            texel.push(((u * w).floor() as usize, (v * h).floor() as usize));
+            from_top.push(v);
+        }
+        let pivot = (0..vertices.len())
+            .map(|i| match client {
+                Client::Houdini => Vec3::new(uv2[i][0], uv3[i][0], uv3[i][1]),
+                Client::Unity => Vec3::new(-uv2[i][0], uv3[i][0], 1.0 - uv3[i][1]),
+                Client::Unreal => Vec3::new(uv2[i][0], uv3[i][1], uv3[i][0]) * 100.0,
+            })
             .collect();
-        let pivot =
-            (0..vertices.len()).map(|i| Vec3::new(uv2[i][0], uv3[i][0], uv3[i][1])).collect();
         Vat {
+            client,
             labs,
             tessera,
             diagonal,
             hdr,
             rows_per_frame,
+            frames,
             positions_texture,
             rotations_texture,
             vertices,
             texel,
+            from_top,
+            rows_used,
             pivot,
             bound_min,
             bound_max,
@@ -178,9 +251,13 @@ impl Vat {
     }
 
     /// The texel of `vertex`'s piece at exported frame `frame` (0-based).
+    /// The material's sample coordinate moves down by `rows_used / N` a frame.
     fn texel_at(&self, vertex: usize, frame: usize) -> usize {
-        let (col, row) = self.texel[vertex];
-        (row + frame * self.rows_per_frame) * self.positions_texture.width + col
+        let n = self.frames.max(1);
+        let v = self.from_top[vertex] + (frame % n) as f32 / n as f32 * self.rows_used;
+        let h = self.positions_texture.height;
+        let row = ((v * h as f32).floor() as usize).min(h - 1);
+        row * self.positions_texture.width + self.texel[vertex].0
     }
 
     /// The piece's decoded rotation, position and scale at `frame`, and its rotation alpha
@@ -208,8 +285,7 @@ impl Vat {
     pub fn sample(&self, vertex: usize, frame: usize, t: f32, interpolate: bool) -> Sample {
         let (q0, p0, s0, a) = self.decode(vertex, frame);
         let (rotation, position, scale) = if interpolate {
-            let frames = self.positions_texture.height / self.rows_per_frame.max(1);
-            let (q1, p1, s1, _) = self.decode(vertex, (frame + 1) % frames.max(1));
+            let (q1, p1, s1, _) = self.decode(vertex, (frame + 1) % self.frames.max(1));
             let q = interframe(q0, q1, a, t, self.hdr, self.bound_min.x);
             (q, p0.lerp(p1, t), s0 + (s1 - s0) * t)
         } else {

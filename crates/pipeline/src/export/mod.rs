@@ -43,7 +43,7 @@ pub use gltf::{GltfSettings, export_gltf, write_gltf};
 pub use points::{PointsSettings, export_points};
 pub use sequence::{MeshFormat, MeshSequenceSettings, export_mesh_sequence};
 pub use usd::{UsdSettings, export_usd, write_usd};
-pub use vat::{VatEncoding, VatPrecision, VatSettings, export_vat};
+pub use vat::{VAT_MAX_SIZE, VatEncoding, VatEngine, VatPrecision, VatSettings, export_vat};
 
 /// An optional progress callback, called with `(done, total)` work items (bodies or frames,
 /// as each exporter documents) from the calling thread.

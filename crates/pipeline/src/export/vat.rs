@@ -14,11 +14,14 @@
 //!
 //! One column per body (piece), one row per frame: frame 1 (the first exported frame) is the
 //! top row of the image, as Labs writes it. When there are more bodies than
-//! [`VatSettings::max_width`], each frame takes `rows_per_frame` consecutive rows and body
-//! `b` sits at column `b % width`, row `b / width` of its frame's block.
+//! [`VatSettings::max_width`] (default 1024, Labs' "Target Texture Width"), each frame takes
+//! `rows_per_frame` consecutive rows and body `b` sits at column `b % width`, row
+//! `b / width` of its frame's block. No texture is taller or wider than [`VAT_MAX_SIZE`]
+//! (8192): when the frames' rows would pass it, the texture widens instead, as far as needed.
+//! A texture needs at least 2 frames.
 //!
 //! - Position texel RGB: the world position of the piece's pivot (its cell's rest centroid)
-//!   at that frame. With [`VatEncoding::Hdr`] (default) the raw value in metres; with
+//!   at that frame, in the axes and units of [`VatSettings::engine`] ([`VatEngine`]). With [`VatEncoding::Hdr`] (default) the raw value in metres; with
 //!   [`VatEncoding::Normalized`] `(p - bound_min) / (bound_max - bound_min)` per axis, using
 //!   the *encoded* bounds of the JSON (below), as Labs' LDR mode does.
 //! - Position texel A: `(i + s) / 4` where `i` in 0..4 says which quaternion component the
@@ -26,8 +29,8 @@
 //!   `1 - 1/256` for a hidden one. The Labs shader reads the piece scale as
 //!   `(1 - frac(4 A)) / denominator` ("Piece Scales are in Position Alpha"), so a hidden piece
 //!   shrinks to 1/256 of its size at its place.
-//! - Rotation texel RGB: the three other components of the piece's unit quaternion `q`
-//!   ("smallest three"), as the Labs shader decodes them: it rebuilds `w = sqrt(1 - r² - g²
+//! - Rotation texel RGB: the three other components of the piece's unit quaternion `q` in
+//!   the engine's axes ("smallest three"), as the Labs shader decodes them: it rebuilds `w = sqrt(1 - r² - g²
 //!   - b²)` and reads index 0 as `(x, y, z, w) = (r, g, b, w)`, 1 as `(w, g, b, r)`, 2 as
 //!   `(r, -w, b, -g)` and 3 as `(r, g, -w, -b)`. So the sign of `q` is chosen to make the
 //!   left-out component positive for indices 0 and 1 and negative for 2 and 3, and index 0
@@ -54,10 +57,11 @@
 //! The `v` values are in glTF's convention (origin at the top left). Unity's glTF importers
 //! flip `v` to `1 - v` on import, which gives the values a Labs FBX carries into Unity
 //! (`uv2.y = 1 - (row + 0.5) / height`, `uv4.y = 1 - pivot.z`); Unreal keeps glTF's top-left
-//! origin, which is also what its FBX importer makes of a Labs FBX. Positions and pivots are
-//! in tessera's frame (metres, right-handed, +Y up, Houdini's own convention); the glTF
-//! importers of both engines convert the mesh to engine space on import, while the texture
-//! values stay in this frame (see "Playing it" for what that means per engine).
+//! origin, which is also what its FBX importer makes of a Labs FBX. The mesh and its pivots
+//! are in glTF's frame (metres, right-handed, +Y up) for every engine: the engine's glTF
+//! importer converts the mesh, and Labs' materials convert the pivots (Unity's reads
+//! `(-uv2.x, uv3.x, 1 - uv3.y)`), while the texture values must already be in the engine's
+//! frame, which is what [`VatEngine`] chooses.
 //!
 //! # Bounds and the metadata Labs hides in them
 //!
@@ -78,33 +82,36 @@
 //! # The JSON
 //!
 //! `NAME_data.json` is an array like the one Labs writes, whose first element holds the
-//! material parameters by their Labs names (`"Frame Count"`, `"Houdini FPS"`,
-//! `"Bound Min X"`, ..., `"Bound Max Z"`), and a second element `{"tessera": {...}}` with
-//! the texture sizes, rows per frame, encoding, precision, real and encoded bounds, frame
-//! numbers and a description of every channel.
+//! material parameters by their Labs names (`"Axis System"`, `"Houdini FPS"`,
+//! `"Bound Min X"`, ..., `"Bound Max Z"`, and `"Frame Count"`, which Labs' file lacks), and a
+//! second element `{"tessera": {...}}` with the engine, the texture sizes, rows per frame,
+//! encoding, precision, real and encoded bounds, frame numbers and a description of every
+//! channel.
 //!
 //! # Playing it
 //!
-//! Unity (Labs "VAT 3" shader graph `VAT_RigidBodyDynamics`, URP or HDRP): import the mesh
-//! with a glTF importer (glTFast or UnityGLTF) keeping all UV sets; import both EXR files with
-//! sRGB off, no mipmaps, point filtering, clamp wrapping and no compression (RGBA Float, or
-//! Half with [`VatPrecision::F16`]); on the material set Position Texture and Rotation
-//! Texture, `Frame Count`, `Houdini FPS` and the six bounds from the JSON, Auto Playback on,
-//! Interframe Interpolation as wanted, "Piece Scales are in Position Alpha" on (it hides the
-//! hidden pieces), "Positions Require Two Textures" off.
+//! Unity (export with `engine = unity`; Labs "VAT 3" shader graph `VAT_RigidBodyDynamics`,
+//! URP or HDRP): import the mesh with a glTF importer (glTFast or UnityGLTF, both mirror X
+//! and flip `v`) keeping all UV sets; import both EXR files with sRGB off, no mipmaps, point
+//! filtering and no compression (RGBA Float, or Half with [`VatPrecision::F16`]); on the
+//! material set Position Texture and Rotation Texture, `Frame Count`, `Houdini FPS` and the
+//! six bounds from the JSON, Auto Playback on, Animate First Frame on (the mesh is at rest,
+//! not at frame 1), Interframe Interpolation as wanted, "Piece Scales are in Position Alpha"
+//! on (it hides the hidden pieces), "Positions Require Two Textures" off.
 //!
-//! Unreal (SideFX Labs plug-in, material function `Houdini_VAT_RigidBodyDynamics`,
-//! `MF_VAT_RigidBodyDynamics` before 5.1): import the GLB as a static mesh with full-precision
-//! UVs; import the EXRs with Compression Settings HDR (or `TC_HDR`), Filter Nearest, no
-//! mipmaps, sRGB off (the settings Labs' own importer applies); in the material set
-//! Num Customized UVs to 5, feed the function's World Position Offset, Normal and
-//! Customized UVs 1-4 outputs, and set the same parameters as for Unity.
+//! Unreal (export with `engine = unreal`; SideFX Labs plug-in, material function
+//! `Houdini_VAT_RigidBodyDynamics`, `MF_VAT_RigidBodyDynamics` before 5.1): import the GLB as
+//! a static mesh with full-precision UVs; import the EXRs with Compression Settings HDR,
+//! Filter Nearest, no mipmaps, sRGB off; in the material set Num Customized UVs to 5 and feed
+//! the function's World Position Offset, Normal and Customized UVs 1-4 outputs.
 //!
-//! Not verified here: the Labs ROP converts positions and rotations to the engine's axes
-//! (mirroring X for Unity, Z-up and centimetres for Unreal) when it targets an engine, and
-//! the engine shaders assume data so converted. This exporter writes Houdini's own frame;
-//! the decode documented above is exact in it (and is what the tests check), but playback in
-//! each engine still needs checking there, and may need the engine's conversion added.
+//! What is verified, and how: the Unity decode is the Labs shader graph's, read from its
+//! generated code (the tests' reference decoder follows it, with the importers' mirroring of
+//! the mesh and flip of `v`). Labs' Unreal material functions are binary assets, so the
+//! Unreal preset follows the Labs ROP's Unreal preset (axes X Z Y, 100 units per metre, as
+//! Unreal's glTF importer converts the mesh) and the same decode; its pivot packing ("Pivot
+//! Accuracy") and the hidden debug plane that Labs adds for Unreal could not be read, and
+//! this exporter does not write the plane. It still needs checking in Unreal itself.
 
 use std::path::{Path, PathBuf};
 
@@ -140,6 +147,92 @@ pub enum VatPrecision {
     F16,
 }
 
+/// The engine whose SideFX Labs material plays the textures, as Labs' own engine presets
+/// name them: the axes, handedness and units of the texture values and bounds.
+///
+/// The rest mesh (`NAME_mesh.glb`) is glTF whatever the engine (the engine's glTF importer
+/// converts it), and so are its pivot channels: only the textures and bounds change.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VatEngine {
+    /// Houdini's own frame, which is tessera's and glTF's: metres, right-handed, +Y up (Labs'
+    /// "Right-Handed Y-Up", scale 1). The default.
+    #[default]
+    Houdini,
+    /// Unity (Labs' Unity preset): left-handed, +Y up, metres; positions `(-x, y, z)` and
+    /// rotations `(x, -y, -z, w)`, X mirrored as Unity's glTF importers mirror the mesh.
+    Unity,
+    /// Unreal Engine (Labs' Unreal preset): left-handed, +Z up, centimetres; positions
+    /// `100 (x, z, y)` and rotations `(-x, -z, -y, w)`, the axes Unreal's glTF importer gives
+    /// the mesh.
+    Unreal,
+}
+
+impl VatEngine {
+    /// Every engine, in the order of their names.
+    pub const ALL: [VatEngine; 3] = [VatEngine::Houdini, VatEngine::Unity, VatEngine::Unreal];
+
+    /// The name a scene file uses (`outputs.vat_engine`).
+    pub fn name(self) -> &'static str {
+        match self {
+            VatEngine::Houdini => "houdini",
+            VatEngine::Unity => "unity",
+            VatEngine::Unreal => "unreal",
+        }
+    }
+
+    /// A world position (metres, tessera's frame) in the engine's frame and units.
+    pub fn position(self, p: Vec3) -> Vec3 {
+        match self {
+            VatEngine::Houdini => p,
+            VatEngine::Unity => Vec3::new(-p.x, p.y, p.z),
+            VatEngine::Unreal => Vec3::new(p.x, p.z, p.y) * 100.0,
+        }
+    }
+
+    /// A rotation in the engine's frame: the one that turns converted points as `q` turns
+    /// the points before conversion. Both conversions are reflections, so the axis is the
+    /// converted axis negated.
+    pub fn rotation(self, q: Quat) -> Quat {
+        match self {
+            VatEngine::Houdini => q,
+            VatEngine::Unity => Quat::from_xyzw(q.x, -q.y, -q.z, q.w),
+            VatEngine::Unreal => Quat::from_xyzw(-q.x, -q.z, -q.y, q.w),
+        }
+    }
+
+    /// The label of Labs' "Coordinate System" menu for the engine's axes (the JSON's
+    /// `"Axis System"`).
+    fn axis_system(self) -> &'static str {
+        match self {
+            VatEngine::Houdini => "Y-X-Z Clockwise (Right-Handed Y-Up)",
+            VatEngine::Unity => "Y-Z-X Clockwise (Left-Handed Y-Up)",
+            VatEngine::Unreal => "Z-X-Y Clockwise (Left-Handed Z-Up)",
+        }
+    }
+
+    /// The engine's axes and units, in words.
+    fn axes(self) -> &'static str {
+        match self {
+            VatEngine::Houdini => "metres, right-handed, +Y up (Houdini, glTF, tessera)",
+            VatEngine::Unity => "metres, left-handed, +Y up (Unity): tessera's (-x, y, z)",
+            VatEngine::Unreal => {
+                "centimetres, left-handed, +Z up (Unreal): tessera's 100 (x, z, y)"
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for VatEngine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The tallest and widest texture written, texels: the largest that Unity (its texture import
+/// "Max Size"), Unreal and every current GPU load, and the limit of Labs' exporter.
+pub const VAT_MAX_SIZE: usize = 8192;
+
 /// Settings of [`export_vat`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct VatSettings {
@@ -152,8 +245,12 @@ pub struct VatSettings {
     pub encoding: VatEncoding,
     /// Sample type. Default: [`VatPrecision::F32`].
     pub precision: VatPrecision,
-    /// Widest texture, texels; more bodies wrap onto more rows per frame. Default: 8192 (the
-    /// largest texture every current engine and GPU loads).
+    /// The engine whose axes and units the textures are in. Default: [`VatEngine::Houdini`].
+    pub engine: VatEngine,
+    /// Widest texture wanted, texels (Labs' "Target Texture Width"); more bodies wrap onto
+    /// more rows per frame, as Labs does. When the frames' rows would then make the texture
+    /// taller than [`VAT_MAX_SIZE`], the texture widens as far as that needs (up to
+    /// [`VAT_MAX_SIZE`]). Default: 1024, Labs' default.
     pub max_width: usize,
     /// Compress the EXR files (lossless ZIP). Default: `true`.
     pub compress: bool,
@@ -166,7 +263,8 @@ impl Default for VatSettings {
             name: "cells".into(),
             encoding: VatEncoding::Hdr,
             precision: VatPrecision::F32,
-            max_width: 8192,
+            engine: VatEngine::Houdini,
+            max_width: 1024,
             compress: true,
         }
     }
@@ -181,10 +279,31 @@ struct Layout {
 }
 
 impl Layout {
-    fn new(bodies: usize, frames: usize, max_width: usize) -> Layout {
-        let rows_per_frame = bodies.div_ceil(max_width);
+    /// `bodies` pieces over `frames` frames, at most `max_width` wide while the height fits
+    /// [`VAT_MAX_SIZE`], wider (up to that size) when it would not.
+    fn new(bodies: usize, frames: usize, max_width: usize) -> Result<Layout, ExportError> {
+        let bodies = bodies.max(1);
+        if frames > VAT_MAX_SIZE {
+            return Err(ExportError::TooLarge {
+                what: "the VAT textures' height (one row per exported frame at least)",
+                size: frames as u64,
+                limit: VAT_MAX_SIZE as u64,
+            });
+        }
+        let mut rows_per_frame = bodies.div_ceil(max_width.clamp(1, VAT_MAX_SIZE));
+        if frames * rows_per_frame > VAT_MAX_SIZE {
+            // The most rows per frame that the height allows, each row as wide as it must be.
+            rows_per_frame = VAT_MAX_SIZE / frames.max(1);
+        }
         let width = bodies.div_ceil(rows_per_frame);
-        Layout { width, height: frames * rows_per_frame, rows_per_frame }
+        if width > VAT_MAX_SIZE {
+            return Err(ExportError::TooLarge {
+                what: "the pieces one VAT frame holds (8192 texels wide, 8192 tall in all)",
+                size: bodies as u64,
+                limit: (VAT_MAX_SIZE * rows_per_frame) as u64,
+            });
+        }
+        Ok(Layout { width, height: frames * rows_per_frame, rows_per_frame })
     }
 
     /// Texel (x, y) of body `b` at exported frame index `k` (y = 0 is the top row).
@@ -294,18 +413,18 @@ pub fn export_vat(
         return Err(ExportError::BadFps { fps });
     }
     let nf = c.frames.len();
-    let layout = Layout::new(c.bodies, nf, settings.max_width);
-    let texels = layout.width as u64 * layout.height as u64;
-    const MAX_TEXELS: u64 = 1 << 30;
-    if texels > MAX_TEXELS {
-        return Err(ExportError::TooLarge {
-            what: "the VAT textures (texels)",
-            size: texels,
-            limit: MAX_TEXELS,
+    if nf < 2 {
+        // Labs' Unity material collapses the pieces whose frame-1 texel lies in the bottom
+        // tenth of the texture, which only a one-frame texture has.
+        return Err(ExportError::BadSetting {
+            name: "frames",
+            value: format!("{nf} frame"),
+            reason: "a vertex animation texture needs at least 2 frames",
         });
     }
+    let layout = Layout::new(c.bodies, nf, settings.max_width)?;
     let total_steps = nf + 4;
-    let pivots = pivot_range(&c);
+    let pivots = pivot_range(&c, settings.engine);
     let bounds = labs_bounds(pivots[0], pivots[1], settings.encoding);
     let (pos, rot) = textures(&c, layout, bounds, settings, &mut progress, total_steps);
 
@@ -377,13 +496,13 @@ struct VatPaths {
     json: PathBuf,
 }
 
-/// The lowest and highest pivot positions over the exported frames.
-fn pivot_range(c: &Checked<'_>) -> [Vec3; 2] {
+/// The lowest and highest pivot positions over the exported frames, in the engine's frame.
+fn pivot_range(c: &Checked<'_>, engine: VatEngine) -> [Vec3; 2] {
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
     for &f in &c.frames {
         for b in 0..c.bodies {
-            let (p, _) = c.centred_pose(f, b);
+            let p = engine.position(c.centred_pose(f, b).0);
             lo = lo.min(p);
             hi = hi.max(p);
         }
@@ -411,6 +530,7 @@ fn textures(
         let mut decoded = Vec::with_capacity(c.bodies);
         for b in 0..c.bodies {
             let (p, q) = c.centred_pose(f, b);
+            let (p, q) = (settings.engine.position(p), settings.engine.rotation(q));
             let (x, y) = layout.texel(k, b);
             let at = (y * layout.width + x) * 4;
             let (i, rgb, q) = smallest_three(q);
@@ -497,11 +617,11 @@ fn data_json(
     serde_json::json!([
         {
             "Name": name,
+            "Axis System": settings.engine.axis_system(),
             "Frame Count": nf,
             "Houdini FPS": fps,
             "Bound Min X": bounds.min[0], "Bound Min Y": bounds.min[1], "Bound Min Z": bounds.min[2],
             "Bound Max X": bounds.max[0], "Bound Max Y": bounds.max[1], "Bound Max Z": bounds.max[2],
-            "Two Position Textures": 0,
         },
         { "tessera": {
             "format": "tessera VAT rigid 1 (SideFX Labs VAT 3 rigid-body layout)",
@@ -523,11 +643,14 @@ fn data_json(
             "bounds_min_encoded": bounds.min,
             "bounds_max_encoded": bounds.max,
             "hidden_piece_scale": 1.0 / 256.0,
-            "axes": "metres, right-handed, +Y up",
+            "engine": settings.engine.name(),
+            "axes": settings.engine.axes(),
+            "mesh_axes": "glTF: metres, right-handed, +Y up (the engine's glTF importer converts it); its pivot channels too",
+            "first_frame": "the mesh is at rest, not at frame 1: turn on the material's Animate First Frame",
             "channels": {
-                "position.rgb": "pivot (rest centroid) world position; normalized: (p - bounds_min_encoded) / (bounds_max_encoded - bounds_min_encoded)",
+                "position.rgb": "pivot (rest centroid) world position in the engine's axes and units; normalized: (p - bounds_min_encoded) / (bounds_max_encoded - bounds_min_encoded)",
                 "position.a": "(i + s) / 4: i = left-out quaternion component (0 w, 1 x, 2 y, 3 z), s = 0 visible, 1 - 1/256 hidden",
-                "rotation.rgb": "smallest three quaternion components as the Labs shader decodes them: left-out one positive for i=0, 1 and negative for i=2, 3; i=0 (x,y,z), i=1 (w,y,z), i=2 (x,-w,z), i=3 (x,y,-w); normalized: (c + 1) / 2",
+                "rotation.rgb": "smallest three components of the rotation in the engine's axes, as the Labs shader decodes them: left-out one positive for i=0, 1 and negative for i=2, 3; i=0 (x,y,z), i=1 (w,y,z), i=2 (x,-w,z), i=3 (x,y,-w); normalized: (c + 1) / 2",
                 "rotation.a": "hdr: interframe slerp data, the short-path angle to the next frame's decoded quaternion over pi, negative when that one is negated, 0 = hold; normalized: 0.5 (hold)",
                 "TEXCOORD_1": "piece texel of frame 1: ((column + 0.5) / width, (row + 0.5) / height), glTF v (top-left origin)",
                 "TEXCOORD_2": "(pivot.x, 0)",
@@ -613,12 +736,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn layout_wraps_wide_piece_counts() {
-        let l = Layout::new(5000, 126, 8192);
-        assert_eq!((l.width, l.height, l.rows_per_frame), (5000, 126, 1));
-        let l = Layout::new(5000, 10, 4096);
-        assert_eq!((l.width, l.height, l.rows_per_frame), (2500, 20, 2));
-        assert_eq!(l.texel(3, 2501), (1, 7));
+    fn layout_wraps_at_the_width_and_widens_only_past_the_height_limit() {
+        let l = |bodies, frames, width| {
+            let l = Layout::new(bodies, frames, width).unwrap();
+            (l.width, l.height, l.rows_per_frame)
+        };
+        // Labs' default width: 5 rows of 1000 per frame.
+        assert_eq!(l(5000, 126, 1024), (1000, 630, 5));
+        assert_eq!(l(5000, 126, 8192), (5000, 126, 1));
+        let wrapped = Layout::new(5000, 10, 4096).unwrap();
+        assert_eq!((wrapped.width, wrapped.height, wrapped.rows_per_frame), (2500, 20, 2));
+        assert_eq!(wrapped.texel(3, 2501), (1, 7));
+        // A long take: 5 rows a frame would make it 16800 tall, so 2 rows of 2500.
+        assert_eq!(l(5000, 3360, 1024), (2500, 6720, 2));
+        assert_eq!(l(1000, 8192, 1024), (1000, 8192, 1));
+        assert!(Layout::new(1000, 8193, 1024).is_err());
+        assert!(Layout::new(8192 * 2 + 1, 4096, 1024).is_err());
+        assert_eq!(l(8192 * 2, 4096, 1024), (8192, 8192, 2));
     }
 
     #[test]

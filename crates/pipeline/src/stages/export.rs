@@ -161,7 +161,13 @@ fn write_job(
         )?,
         Job::Vat => export::export_vat(
             input,
-            &export::VatSettings { frames: range, name: name.clone(), ..Default::default() },
+            &export::VatSettings {
+                frames: range,
+                name: name.clone(),
+                engine: o.vat_engine,
+                max_width: o.vat_width,
+                ..Default::default()
+            },
             &out.join("vat"),
             None,
         )?,

@@ -21,9 +21,9 @@ use crate::scene::Scene;
 pub(crate) const PIPELINE_VERSION: &str = "tessera-pipeline/1";
 
 /// Bumped when an exporter writes other bytes for the same recording (2: the VAT's
-/// quaternions and rotation alpha as the Labs shader decodes them), so that a cached export
-/// is written again.
-pub(crate) const EXPORT_REVISION: u32 = 2;
+/// quaternions and rotation alpha as the Labs shader decodes them; 3: VAT engine presets and
+/// Labs' 1024-texel width), so that a cached export is written again.
+pub(crate) const EXPORT_REVISION: u32 = 3;
 
 /// The keys of a run.
 pub(crate) struct Keys<'a> {
