@@ -36,6 +36,11 @@ if [ "$setup" = 1 ]; then
     echo "installing gltf-validator"
     (cd tools/validators && npm ci --no-audit --no-fund --silent)
   fi
+  # three.js, whose GLTFLoader and AnimationMixer play the glTF export in a test.
+  if [ ! -d tools/clients/three/node_modules/three ]; then
+    echo "installing three.js"
+    (cd tools/clients/three && npm ci --no-audit --no-fund --silent)
+  fi
   if ! python3 -c 'import pxr' >/dev/null 2>&1; then
     echo "installing usd-core"
     python3 -m pip install --quiet --disable-pip-version-check usd-core==26.11

@@ -1,8 +1,9 @@
 //! End to end on a reduced demo (the built-in runner, 6 frames, 300 cells, 20 000 points):
 //! every output opens in the tools that read it (the Khronos glTF validator, Pixar's
-//! usd-core, the VAT decode of the Labs shader), the cache is reused stage by stage, a stopped
-//! run resumes without redoing finished frames, a corrupt cache entry is recomputed, and bad
-//! scene files are refused with the key and line while the cache stays intact.
+//! usd-core, three.js playing the glb as recorded, the VAT decode of the Labs shader), the
+//! cache is reused stage by stage, a stopped run resumes without redoing finished frames, a
+//! corrupt cache entry is recomputed, and bad scene files are refused with the key and line
+//! while the cache stays intact.
 #![allow(clippy::unwrap_used)]
 
 use std::ops::ControlFlow;
@@ -93,6 +94,87 @@ fn check_usd(path: &Path, prims: usize, samples: usize) -> serde_json::Value {
     report
 }
 
+/// The cells' names in the exports: `cell_NNNNN` after the body's cell, `_K` for its K-th
+/// copy (as the README's outputs table says).
+fn body_names(rec: &SimRecording) -> Vec<String> {
+    let mut seen = std::collections::HashMap::new();
+    rec.body_cell
+        .iter()
+        .map(|&c| {
+            let k = seen.entry(c).or_insert(0usize);
+            let name = if *k == 0 { format!("cell_{c:05}") } else { format!("cell_{c:05}_{k}") };
+            *k += 1;
+            name
+        })
+        .collect()
+}
+
+/// What the client checks compare against, from the recording (not from any export): at the
+/// first, middle and last recorded frames, each body's pose as a transform of its mesh
+/// (points relative to the cell's rest centroid), in tessera's frame. The format is the one
+/// `tools/clients/*` read.
+fn expected_poses(
+    rec: &SimRecording,
+    centroids: &[tessera_core::glam::DVec3],
+) -> serde_json::Value {
+    let n = rec.frame_count();
+    let picks = [0, n / 2, n - 1];
+    let bodies = rec.body_count();
+    let names = body_names(rec);
+    let mut cells = Vec::new();
+    let mut hidden = Vec::new();
+    for b in 0..bodies {
+        let c = centroids[rec.body_cell[b] as usize].as_vec3();
+        let mut poses = Vec::new();
+        for (i, &k) in picks.iter().enumerate() {
+            let pose = rec.poses[k * bodies + b];
+            let t = pose.transform_point(c);
+            let q = pose.rotation;
+            poses.push(serde_json::json!([t.x, t.y, t.z, q.x, q.y, q.z, q.w]));
+            if rec.states[k * bodies + b].contains(CellState::HIDDEN) {
+                hidden.push(serde_json::json!([names[b], i]));
+            }
+        }
+        cells.push(serde_json::json!({ "name": names[b], "poses": poses }));
+    }
+    let samples: Vec<_> = picks
+        .iter()
+        .map(|&k| serde_json::json!({ "frame": rec.stamps[k].number, "time": rec.stamps[k].time }))
+        .collect();
+    serde_json::json!({
+        "fps": rec.fps,
+        "first_frame": rec.stamps[0].number,
+        "last_frame": rec.stamps[n - 1].number,
+        "samples": samples,
+        "cells": cells,
+        "hidden": hidden,
+    })
+}
+
+/// Plays the glb with three.js's GLTFLoader and AnimationMixer in Node
+/// (`tools/clients/three/three_check.mjs`) and returns its report; fails on any mismatch.
+fn three_js_check(glb: &Path, expected: &Path) -> serde_json::Value {
+    let dir = root().join("tools/clients/three");
+    assert!(
+        dir.join("node_modules/three").is_dir(),
+        "three.js is not installed: run `npm ci` in tools/clients/three (scripts/test.sh does)"
+    );
+    let out = Command::new("node")
+        .arg(dir.join("three_check.mjs"))
+        .arg("--gltf")
+        .arg(glb)
+        .arg("--expected")
+        .arg(expected)
+        .output()
+        .expect("node");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let report: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim())
+            .unwrap_or_else(|e| panic!("three_check.mjs gave no report ({e}): {stderr}"));
+    assert!(out.status.success(), "three.js plays the glb wrong: {report:#}\n{stderr}");
+    report
+}
+
 /// Decodes every rest-mesh vertex at every frame as the Labs rigid shader does and returns
 /// the largest distance to the recorded pose, over the diagonal of the bounds.
 fn vat_worst_error(dir: &Path, name: &str, rec: &SimRecording) -> f32 {
@@ -150,6 +232,15 @@ fn reduced_demo_writes_every_format_and_each_opens() {
     let usd = check_usd(&out.join("demo.usda"), rec.body_count(), rec.frame_count());
     eprintln!("usd-core: {usd}");
 
+    // Issue 17, item 5: the programs users open the files in play them as recorded.
+    let template = tessera_io::read_tessellation(&out.join("demo.template.ply")).unwrap();
+    let expected = dir.path().join("expected.json");
+    let poses = expected_poses(&rec, &template.centroids);
+    std::fs::write(&expected, serde_json::to_vec(&poses).unwrap()).unwrap();
+    let three = three_js_check(&out.join("demo.glb"), &expected);
+    eprintln!("three.js: {three}");
+    assert_eq!(three["cells"], rec.body_count());
+
     let worst = vat_worst_error(&out.join("vat"), "demo", &rec);
     eprintln!("VAT: worst error {worst:e} of the bounds' diagonal");
     assert!(worst < 1e-3, "{worst}");
@@ -162,7 +253,6 @@ fn reduced_demo_writes_every_format_and_each_opens() {
     // `tessera view OUTPUT_DIR` opens).
     let tracks = tessera_io::read_tracks(&out.join("demo.tracks")).unwrap();
     assert_eq!(tracks.tracks.frame_count(), 6);
-    let template = tessera_io::read_tessellation(&out.join("demo.template.ply")).unwrap();
     assert_eq!(template.len(), report.cells);
     // Issue 18, item 9: no released cell reaches into the ground further than its
     // allowance in any recorded frame (the drawn polyhedra, posed as recorded).
