@@ -175,6 +175,24 @@ fn three_js_check(glb: &Path, expected: &Path) -> serde_json::Value {
     report
 }
 
+/// Reads the per-frame Houdini points with a reader of Houdini's JSON geometry format written
+/// from its description (`tools/clients/houdini_geo_check.py`) and checks each cell's point.
+fn houdini_points_check(files: &[PathBuf], expected: &Path) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(root().join("tools/clients/houdini_geo_check.py"))
+        .arg("--expected")
+        .arg(expected)
+        .args(files)
+        .output()
+        .expect("python3");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let report: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim())
+            .unwrap_or_else(|e| panic!("houdini_geo_check.py gave no report ({e}): {stderr}"));
+    assert!(out.status.success(), "the Houdini points are wrong: {report:#}\n{stderr}");
+    report
+}
+
 /// Decodes every rest-mesh vertex at every frame as the Labs rigid shader does and returns
 /// the largest distance to the recorded pose, over the diagonal of the bounds.
 fn vat_worst_error(dir: &Path, name: &str, rec: &SimRecording) -> f32 {
@@ -240,6 +258,14 @@ fn reduced_demo_writes_every_format_and_each_opens() {
     let three = three_js_check(&out.join("demo.glb"), &expected);
     eprintln!("three.js: {three}");
     assert_eq!(three["cells"], rec.body_count());
+    let geo: Vec<PathBuf> = poses["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| out.join(format!("points/demo.{:04}.geo", s["frame"].as_i64().unwrap())))
+        .collect();
+    let houdini = houdini_points_check(&geo, &expected);
+    eprintln!("Houdini points: {houdini}");
 
     let worst = vat_worst_error(&out.join("vat"), "demo", &rec);
     eprintln!("VAT: worst error {worst:e} of the bounds' diagonal");
