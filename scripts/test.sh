@@ -45,6 +45,24 @@ if [ "$setup" = 1 ]; then
     echo "installing usd-core"
     python3 -m pip install --quiet --disable-pip-version-check usd-core==26.11
   fi
+  # Blender as a Python module (PyPI bpy, which needs CPython 3.13) in a virtual environment
+  # of its own: a test imports the exports with Blender's own importers.
+  if [ ! -x target/clients/bpy/bin/python ] || ! target/clients/bpy/bin/python -c 'import bpy' >/dev/null 2>&1; then
+    py313="$(command -v python3.13 || true)"
+    if [ -z "$py313" ]; then
+      for candidate in "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.13*/bin/python3.13 /usr/local/bin/python3.13; do
+        [ -x "$candidate" ] && py313="$candidate" && break
+      done
+    fi
+    if [ -n "$py313" ]; then
+      echo "installing bpy 5.2.3 (Blender as a Python module) with $py313"
+      rm -rf target/clients/bpy
+      "$py313" -m venv target/clients/bpy
+      target/clients/bpy/bin/python -m pip install --quiet --disable-pip-version-check bpy==5.2.3
+    else
+      echo "no CPython 3.13 interpreter here: the Blender import test will be skipped"
+    fi
+  fi
   # The Open Job Description command line, which checks and runs `tessera farm`'s jobs.
   if ! python3 -m openjd --version >/dev/null 2>&1; then
     echo "installing openjd-cli"

@@ -17,6 +17,9 @@ use tessera_pipeline::{
     PipelineError, Progress, RunOptions, RunReport, Scene, Stage, StageStatus, run_scene,
 };
 
+use tessera_test_support::clients::{
+    blender_check, expected_poses, houdini_points_check, three_js_check,
+};
 use tessera_test_support::files_under;
 use tessera_test_support::vat::Vat;
 
@@ -94,105 +97,6 @@ fn check_usd(path: &Path, prims: usize, samples: usize) -> serde_json::Value {
     report
 }
 
-/// The cells' names in the exports: `cell_NNNNN` after the body's cell, `_K` for its K-th
-/// copy (as the README's outputs table says).
-fn body_names(rec: &SimRecording) -> Vec<String> {
-    let mut seen = std::collections::HashMap::new();
-    rec.body_cell
-        .iter()
-        .map(|&c| {
-            let k = seen.entry(c).or_insert(0usize);
-            let name = if *k == 0 { format!("cell_{c:05}") } else { format!("cell_{c:05}_{k}") };
-            *k += 1;
-            name
-        })
-        .collect()
-}
-
-/// What the client checks compare against, from the recording (not from any export): at the
-/// first, middle and last recorded frames, each body's pose as a transform of its mesh
-/// (points relative to the cell's rest centroid), in tessera's frame. The format is the one
-/// `tools/clients/*` read.
-fn expected_poses(
-    rec: &SimRecording,
-    centroids: &[tessera_core::glam::DVec3],
-) -> serde_json::Value {
-    let n = rec.frame_count();
-    let picks = [0, n / 2, n - 1];
-    let bodies = rec.body_count();
-    let names = body_names(rec);
-    let mut cells = Vec::new();
-    let mut hidden = Vec::new();
-    for b in 0..bodies {
-        let c = centroids[rec.body_cell[b] as usize].as_vec3();
-        let mut poses = Vec::new();
-        for (i, &k) in picks.iter().enumerate() {
-            let pose = rec.poses[k * bodies + b];
-            let t = pose.transform_point(c);
-            let q = pose.rotation;
-            poses.push(serde_json::json!([t.x, t.y, t.z, q.x, q.y, q.z, q.w]));
-            if rec.states[k * bodies + b].contains(CellState::HIDDEN) {
-                hidden.push(serde_json::json!([names[b], i]));
-            }
-        }
-        cells.push(serde_json::json!({ "name": names[b], "poses": poses }));
-    }
-    let samples: Vec<_> = picks
-        .iter()
-        .map(|&k| serde_json::json!({ "frame": rec.stamps[k].number, "time": rec.stamps[k].time }))
-        .collect();
-    serde_json::json!({
-        "fps": rec.fps,
-        "first_frame": rec.stamps[0].number,
-        "last_frame": rec.stamps[n - 1].number,
-        "samples": samples,
-        "cells": cells,
-        "hidden": hidden,
-    })
-}
-
-/// Plays the glb with three.js's GLTFLoader and AnimationMixer in Node
-/// (`tools/clients/three/three_check.mjs`) and returns its report; fails on any mismatch.
-fn three_js_check(glb: &Path, expected: &Path) -> serde_json::Value {
-    let dir = root().join("tools/clients/three");
-    assert!(
-        dir.join("node_modules/three").is_dir(),
-        "three.js is not installed: run `npm ci` in tools/clients/three (scripts/test.sh does)"
-    );
-    let out = Command::new("node")
-        .arg(dir.join("three_check.mjs"))
-        .arg("--gltf")
-        .arg(glb)
-        .arg("--expected")
-        .arg(expected)
-        .output()
-        .expect("node");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let report: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim())
-            .unwrap_or_else(|e| panic!("three_check.mjs gave no report ({e}): {stderr}"));
-    assert!(out.status.success(), "three.js plays the glb wrong: {report:#}\n{stderr}");
-    report
-}
-
-/// Reads the per-frame Houdini points with a reader of Houdini's JSON geometry format written
-/// from its description (`tools/clients/houdini_geo_check.py`) and checks each cell's point.
-fn houdini_points_check(files: &[PathBuf], expected: &Path) -> serde_json::Value {
-    let out = Command::new("python3")
-        .arg(root().join("tools/clients/houdini_geo_check.py"))
-        .arg("--expected")
-        .arg(expected)
-        .args(files)
-        .output()
-        .expect("python3");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let report: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim())
-            .unwrap_or_else(|e| panic!("houdini_geo_check.py gave no report ({e}): {stderr}"));
-    assert!(out.status.success(), "the Houdini points are wrong: {report:#}\n{stderr}");
-    report
-}
-
 /// Decodes every rest-mesh vertex at every frame as the Labs rigid shader does and returns
 /// the largest distance to the recorded pose, over the diagonal of the bounds.
 fn vat_worst_error(dir: &Path, name: &str, rec: &SimRecording) -> f32 {
@@ -266,6 +170,13 @@ fn reduced_demo_writes_every_format_and_each_opens() {
         .collect();
     let houdini = houdini_points_check(&geo, &expected);
     eprintln!("Houdini points: {houdini}");
+    if let Some(blender) = blender_check(&out.join("demo.glb"), &out.join("demo.usda"), &expected) {
+        eprintln!("Blender: {blender}");
+        assert_eq!(
+            blender["usd"]["attached_checked"],
+            rec.body_count() * 3 - blender["usd"]["hidden_samples"].as_u64().unwrap() as usize
+        );
+    }
 
     let worst = vat_worst_error(&out.join("vat"), "demo", &rec);
     eprintln!("VAT: worst error {worst:e} of the bounds' diagonal");

@@ -3,8 +3,11 @@
 Usage: python3 tools/validators/check_usd.py PATH EXPECTED_PRIMS EXPECTED_SAMPLES
 
 Checks that the stage opens, that it has EXPECTED_PRIMS cell prims (Xforms with a Mesh child
-under the default prim), that each cell's translate and orient ops have EXPECTED_SAMPLES time
-samples, and that the stage metadata (time codes, up axis, metres per unit) is set. Prints one
+of the same name under the default prim), that each cell's translate and orient ops have
+EXPECTED_SAMPLES time samples, that at every time code a hidden cell (visibility
+"invisible") has scale 0 and a shown one scale 1 or no scale op, that the mesh's
+primvars:tessera:attached (when written) is constant and agrees with tessera:attached at
+every time code, and that the stage metadata (time codes, up axis, metres per unit) is set. Prints one
 line of JSON with what it found. Exit status: 0 when every check passes, 1 when one fails,
 2 when USD is not installed or the file cannot be opened.
 """
@@ -39,6 +42,7 @@ def main() -> int:
         problems.append(f"{len(cells)} cell prims, expected {want_prims}")
     bad_samples = []
     hidden = 0
+    with_primvar = 0
     for prim in cells:
         xf = UsdGeom.Xformable(prim)
         ops = {op.GetOpName(): op for op in xf.GetOrderedXformOps()}
@@ -50,7 +54,30 @@ def main() -> int:
         vis = UsdGeom.Imageable(prim).GetVisibilityAttr()
         if vis and vis.GetNumTimeSamples() > 0:
             hidden += 1
-        mesh = UsdGeom.Mesh([c for c in prim.GetChildren() if c.IsA(UsdGeom.Mesh)][0])
+        mesh_prim = [c for c in prim.GetChildren() if c.IsA(UsdGeom.Mesh)][0]
+        if mesh_prim.GetName() != prim.GetName():
+            problems.append(f"{prim.GetName()}: its mesh is named {mesh_prim.GetName()}")
+        codes = range(int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()) + 1)
+        scale_op = ops.get("xformOp:scale")
+        for t in codes if vis and vis.GetNumTimeSamples() > 0 else []:
+            invisible = vis.Get(t) == UsdGeom.Tokens.invisible
+            scale = scale_op.Get(t) if scale_op else None
+            want = 0.0 if invisible else 1.0
+            if scale is None or any(abs(c - want) > 1e-6 for c in scale):
+                problems.append(f"{prim.GetName()} at {t}: visibility {vis.Get(t)}, scale {scale}")
+                break
+        primvar = UsdGeom.PrimvarsAPI(mesh_prim).GetPrimvar("tessera:attached")
+        attached = prim.GetAttribute("tessera:attached")
+        if primvar and attached:
+            with_primvar += 1
+            if primvar.GetInterpolation() != UsdGeom.Tokens.constant:
+                problems.append(f"{prim.GetName()}: attached primvar is {primvar.GetInterpolation()}")
+            for t in codes:
+                got = primvar.Get(t)
+                if got is None or len(got) != 1 or bool(got[0]) != bool(attached.Get(t)):
+                    problems.append(f"{prim.GetName()} at {t}: primvar {got}, attribute {attached.Get(t)}")
+                    break
+        mesh = UsdGeom.Mesh(mesh_prim)
         counts = mesh.GetFaceVertexCountsAttr().Get()
         indices = mesh.GetFaceVertexIndicesAttr().Get()
         points = mesh.GetPointsAttr().Get()
@@ -68,6 +95,7 @@ def main() -> int:
         "cells": len(cells),
         "samples": want_samples if not bad_samples else None,
         "with_visibility_samples": hidden,
+        "with_attached_primvar": with_primvar,
         "start": stage.GetStartTimeCode(),
         "end": stage.GetEndTimeCode(),
         "timeCodesPerSecond": stage.GetTimeCodesPerSecond(),

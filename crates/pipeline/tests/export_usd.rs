@@ -1,4 +1,5 @@
-//! USD export: Pixar's usd-core opens it with the right prims and time samples.
+//! USD export: Pixar's usd-core opens it with the right prims and time samples, hidden cells
+//! scaled to 0 exactly while hidden, and the attached primvar agreeing with the attribute.
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -19,6 +20,7 @@ fn usd_core_opens_the_stage_with_every_cell_and_sample() {
     let report = check_usd(&path, BODIES, FRAMES);
     eprintln!("usd-core: {report}");
     assert_eq!(report["with_visibility_samples"], 2, "bodies 3 and 4 are hidden at some frames");
+    assert_eq!(report["with_attached_primvar"], BODIES, "{report}");
     assert_eq!(report["start"], FIRST as f64);
     assert_eq!(report["end"], (FIRST + FRAMES as i64 - 1) as f64);
     assert_eq!(report["timeCodesPerSecond"], FPS);
@@ -107,4 +109,33 @@ fn same_bytes_with_one_and_two_threads() {
         })
     };
     assert_eq!(run(1), run(2));
+}
+
+/// Issue 17, items 3 and 5: in Blender (its Python module, default importer options, after
+/// the frame rate a user sets by hand) the cells keep their names, the hidden ones are hidden
+/// exactly at their frames (body 3 at the middle sample, body 4 before it appears), the
+/// attached state plays as an animated attribute, and every shown cell is where the recording
+/// puts it, in the USD and the glTF alike.
+#[test]
+fn blender_plays_names_hidden_cells_and_attached_states() {
+    use tessera_test_support::clients::{blender_check, expected_poses};
+    let tess = cubes();
+    let rec = recording(&tess);
+    let dir = tempfile::tempdir().unwrap();
+    let input = ExportInput::new(&tess, &rec);
+    let usda = dir.path().join("cells.usda");
+    export::export_usd(&input, &UsdSettings::default(), &usda, None).unwrap();
+    let glb = dir.path().join("cells.glb");
+    export::export_gltf(&input, &export::GltfSettings::default(), &glb, None).unwrap();
+    let poses = expected_poses(&rec, &tess.centroids);
+    assert!(!poses["hidden"].as_array().unwrap().is_empty(), "a hidden cell at some sample");
+    assert!(!poses["released"].as_array().unwrap().is_empty(), "a released cell at some sample");
+    let expected = dir.path().join("expected.json");
+    std::fs::write(&expected, serde_json::to_vec(&poses).unwrap()).unwrap();
+    if let Some(report) = blender_check(&glb, &usda, &expected) {
+        eprintln!("Blender: {report}");
+        for format in ["usd", "gltf"] {
+            assert!(report[format]["hidden_samples"].as_u64().unwrap() >= 1, "{report:#}");
+        }
+    }
 }

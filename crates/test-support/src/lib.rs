@@ -26,6 +26,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod clients;
 pub mod gpu;
 pub mod vat;
 

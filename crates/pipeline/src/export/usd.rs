@@ -13,18 +13,31 @@
 //! /cells                           Xform, the default prim
 //! /cells/cell_00012                Xform: xformOp:translate (double3, the centroid's world
 //!                                  position) and xformOp:orient (quatf, written (w, x, y, z))
-//!                                  sampled at every exported frame; visibility samples
-//!                                  ("invisible" / "inherited") at the frames where it changes,
-//!                                  for bodies hidden at some frame; custom attributes
+//!                                  sampled at every exported frame; for bodies hidden at some
+//!                                  frame, visibility samples ("invisible" / "inherited") and
+//!                                  xformOp:scale samples (0 while hidden, 1 while shown, held
+//!                                  up to each change) where it changes; custom attributes
 //!                                  tessera:body, tessera:cell, tessera:releasedFrame and
 //!                                  tessera:attached (bool samples where it changes)
-//! /cells/cell_00012/mesh           Mesh: the cell's polygons (no triangulation), points
-//!                                  relative to the rest centroid, subdivisionScheme "none",
-//!                                  primvars:displayColor when colours are given
+//! /cells/cell_00012/cell_00012     Mesh, named after the cell too: the cell's polygons (no
+//!                                  triangulation), points relative to the rest centroid,
+//!                                  subdivisionScheme "none", primvars:displayColor when
+//!                                  colours are given, and primvars:tessera:attached (bool[1],
+//!                                  constant, samples where it changes)
 //! ```
 //!
+//! Why the names and the extra channels, measured with Blender 5.2's USD importer and its
+//! default options: it merges an Xform into its only Mesh child and names the object after
+//! the child (a child named `mesh` made every object `mesh`, `mesh.001`, ...); it keeps a
+//! custom attribute as one static value but a time-sampled primvar as an animated attribute;
+//! and it ignores visibility samples, while it plays scale samples. Other tools (usdview,
+//! Houdini Solaris, Omniverse) read the visibility samples and the custom attributes. The
+//! primvar costs Blender a Mesh Sequence Cache modifier per cell (the demo's frame changes
+//! there take 0.4 s rather than 0.08 s); [`UsdSettings::attached_primvar`] leaves it out.
+//!
 //! Time codes are the frame numbers of the stamps; `timeCodesPerSecond` and
-//! `framesPerSecond` are the recording's fps; `upAxis = "Y"`, `metersPerUnit = 1`.
+//! `framesPerSecond` are the recording's fps; `upAxis = "Y"`, `metersPerUnit = 1`. (Blender
+//! reads neither rate: its frame is the time code, and its scene frame rate is set by hand.)
 
 use std::fmt::Write as _;
 use std::io::Write;
@@ -48,11 +61,19 @@ pub struct UsdSettings {
     /// Write the custom `tessera:*` attributes (body, cell, released frame, attached samples).
     /// Default: `true`.
     pub state_attributes: bool,
+    /// Also write the attached samples as the mesh's primvar `tessera:attached`, which
+    /// Blender keeps animated (with a modifier per cell, slower to play). Default: `true`.
+    pub attached_primvar: bool,
 }
 
 impl Default for UsdSettings {
     fn default() -> Self {
-        UsdSettings { frames: FrameRange::ALL, decimals: None, state_attributes: true }
+        UsdSettings {
+            frames: FrameRange::ALL,
+            decimals: None,
+            state_attributes: true,
+            attached_primvar: true,
+        }
     }
 }
 
@@ -196,8 +217,9 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
         num(&mut t, q.z);
         t.push_str("),\n");
     }
-    t.push_str("        }\n        uniform token[] xformOpOrder = [\"xformOp:translate\", \"xformOp:orient\"]\n");
-    if c.frames.iter().any(|&f| c.state(f, b).contains(CellState::HIDDEN)) {
+    t.push_str("        }\n");
+    let hides = c.frames.iter().any(|&f| c.state(f, b).contains(CellState::HIDDEN));
+    if hides {
         t.push_str("        token visibility.timeSamples = {\n");
         let mut prev: Option<bool> = None;
         for &f in &c.frames {
@@ -208,7 +230,30 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
             }
             prev = Some(hidden);
         }
-        t.push_str("        }\n");
+        // The same as a scale, for importers that ignore visibility samples: each change
+        // is held from the frame before it, so nothing shrinks gradually.
+        t.push_str("        }\n        float3 xformOp:scale.timeSamples = {\n");
+        let mut prev: Option<bool> = None;
+        let mut written: Option<usize> = None;
+        for (i, &f) in c.frames.iter().enumerate() {
+            let hidden = c.state(f, b).contains(CellState::HIDDEN);
+            let held = i.checked_sub(1).filter(|&h| written != Some(h));
+            if let (Some(h), true) = (held, prev.is_some_and(|p| p != hidden)) {
+                let s = if hidden { 1 } else { 0 };
+                let _ = writeln!(t, "            {}: ({s}, {s}, {s}),", c.number(c.frames[h]));
+            }
+            if prev != Some(hidden) {
+                written = Some(i);
+                let s = if hidden { 0 } else { 1 };
+                let _ = writeln!(t, "            {}: ({s}, {s}, {s}),", c.number(f));
+            }
+            prev = Some(hidden);
+        }
+        t.push_str("        }\n        uniform token[] xformOpOrder = [\"xformOp:translate\", \"xformOp:orient\", \"xformOp:scale\"]\n");
+    } else {
+        t.push_str(
+            "        uniform token[] xformOpOrder = [\"xformOp:translate\", \"xformOp:orient\"]\n",
+        );
     }
 
     // The mesh, relative to the rest centroid.
@@ -237,7 +282,9 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
         num(t, v[2]);
         t.push(')');
     };
-    t.push_str("\n        def Mesh \"mesh\"\n        {\n            float3[] extent = [");
+    t.push_str("\n        def Mesh \"");
+    t.push_str(name);
+    t.push_str("\"\n        {\n            float3[] extent = [");
     vec3(&mut t, lo);
     t.push_str(", ");
     vec3(&mut t, hi);
@@ -272,6 +319,20 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
         t.push_str("            color3f[] primvars:displayColor = [");
         vec3(&mut t, colors[b]);
         t.push_str("] (\n                interpolation = \"constant\"\n            )\n");
+    }
+    if s.state_attributes && s.attached_primvar {
+        t.push_str(
+            "            bool[] primvars:tessera:attached (\n                interpolation = \"constant\"\n            )\n            bool[] primvars:tessera:attached.timeSamples = {\n",
+        );
+        let mut prev: Option<bool> = None;
+        for &f in &c.frames {
+            let on = c.state(f, b).contains(CellState::ATTACHED);
+            if prev != Some(on) {
+                let _ = writeln!(t, "                {}: [{}],", c.number(f), u8::from(on));
+            }
+            prev = Some(on);
+        }
+        t.push_str("            }\n");
     }
     t.push_str("        }\n    }\n");
     (t, local.len(), polys.len())
