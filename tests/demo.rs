@@ -170,7 +170,9 @@ fn reduced_demo_writes_every_format_and_each_opens() {
         .collect();
     let houdini = houdini_points_check(&geo, &expected);
     eprintln!("Houdini points: {houdini}");
-    if let Some(blender) = blender_check(&out.join("demo.glb"), &out.join("demo.usda"), &expected) {
+    if let Some(blender) =
+        blender_check(Some(&out.join("demo.glb")), Some(&out.join("demo.usda")), &expected)
+    {
         eprintln!("Blender: {blender}");
         assert_eq!(
             blender["usd"]["attached_checked"],

@@ -25,7 +25,8 @@ world space in tessera's frame: metres, right-handed, +Y up. "frame" is the USD 
 For each file, in a fresh empty scene (`read_factory_settings(use_empty=True)`), the file is
 imported with the importer's DEFAULT options and timed; then the script checks that
 
-- every expected cell name is the name of an object;
+- every expected cell name is the name of an object, or of a bone where the file is a
+  skinned layout (one joint per cell: the importer makes armatures, and the cells bones);
 - the scene's frame rate (render.fps / render.fps_base) equals "fps";
 - the scene's frame range [frame_start, frame_end] covers the Blender frames of all samples;
 - at each sample, each cell object's world matrix, with the importer's axis conversion
@@ -295,6 +296,13 @@ def check_file(kind, path, exp, tol_m, tol_deg, manual):
             missing.append(name)
         else:
             objects[name] = ob
+    # A skinned layout (one joint per cell): the cells are bones of the armatures.
+    bones = bone_index()
+    if missing and bones and all(name in bones for name in missing):
+        for name in missing:
+            objects[name] = bones[name]
+        rep["cells_as_bones"] = len(missing)
+        missing = []
     rep["missing_names"] = missing[:MAX_MISSING]
     rep["missing_count"] = len(missing)
     if missing:

@@ -54,9 +54,10 @@ mod stages;
 
 pub use error::PipelineError;
 pub use export::{
-    BodyAttributes, ExportError, ExportInput, ExportSummary, FrameRange, GltfSettings, MeshFormat,
-    MeshSequenceSettings, PointsSettings, UsdSettings, VatEncoding, VatEngine, VatPrecision,
-    VatSettings, export_gltf, export_mesh_sequence, export_points, export_usd, export_vat,
+    BodyAttributes, ExportError, ExportInput, ExportSummary, FrameRange, GltfLayout, GltfSettings,
+    MeshFormat, MeshSequenceSettings, PointsSettings, UsdSettings, VatEncoding, VatEngine,
+    VatPrecision, VatSettings, export_gltf, export_mesh_sequence, export_points, export_usd,
+    export_vat,
 };
 pub use run::{
     FarmPlan, Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus,

@@ -310,6 +310,10 @@ pub struct OutputsSection {
     pub name: String,
     /// glTF binary `NAME.glb` (default true).
     pub gltf: bool,
+    /// How the glTF lays the cells out: `nodes` (a node and mesh per cell) or `skinned`
+    /// (skinned meshes of 250 cells, a joint per cell: Blender imports it faster) (default
+    /// `nodes`).
+    pub gltf_layout: crate::export::GltfLayout,
     /// USD text `NAME.usda` (default true).
     pub usd: bool,
     /// Rigid VAT textures under `vat/` (default true).
@@ -332,6 +336,7 @@ impl Default for OutputsSection {
             dir: "out/shot".into(),
             name: "shot".into(),
             gltf: true,
+            gltf_layout: crate::export::GltfLayout::Nodes,
             usd: true,
             vat: true,
             vat_engine: crate::export::VatEngine::Houdini,

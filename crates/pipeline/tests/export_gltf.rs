@@ -195,3 +195,39 @@ fn same_bytes_with_one_and_two_threads() {
     };
     assert_eq!(run(1), run(2));
 }
+
+/// Issue 17, item 4: the skinned layout (a joint per cell, skins of 250) is valid glTF and
+/// plays the recording in three.js and Blender as the node layout does, hidden cells
+/// included.
+#[test]
+fn the_skinned_layout_is_valid_and_plays_the_recording() {
+    use tessera_pipeline::export::GltfLayout;
+    use tessera_test_support::clients::{blender_check, expected_poses, three_js_check};
+    // 600 cells: three skins, the last one partial; releases and hidden bodies.
+    let tess = tessera_bench::export::synthetic_cells(600, 0.05);
+    let rec = tessera_bench::export::synthetic_recording(&tess, 20, 30.0);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("skinned.glb");
+    let settings = GltfSettings { layout: GltfLayout::Skinned, ..Default::default() };
+    export::export_gltf(&ExportInput::new(&tess, &rec), &settings, &path, None).unwrap();
+    let report = validate_gltf(&path);
+    eprintln!("glTF validator, skinned: {report}");
+    assert_eq!(
+        (report["numErrors"].as_u64(), report["numWarnings"].as_u64()),
+        (Some(0), Some(0)),
+        "{report:#}"
+    );
+    let (doc, _, _) = gltf::import(&path).unwrap();
+    assert_eq!(doc.skins().count(), 3);
+    assert_eq!(doc.skins().map(|s| s.joints().count()).sum::<usize>(), rec.body_count());
+    let poses = expected_poses(&rec, &tess.centroids);
+    assert!(!poses["hidden"].as_array().unwrap().is_empty(), "a hidden cell at some sample");
+    let expected = dir.path().join("expected.json");
+    std::fs::write(&expected, serde_json::to_vec(&poses).unwrap()).unwrap();
+    let three = three_js_check(&path, &expected);
+    eprintln!("three.js, skinned: {three}");
+    if let Some(blender) = blender_check(Some(&path), None, &expected) {
+        eprintln!("Blender, skinned: {blender}");
+        assert_eq!(blender["gltf"]["cells_as_bones"], rec.body_count(), "{blender:#}");
+    }
+}

@@ -132,7 +132,7 @@ fn blender_plays_names_hidden_cells_and_attached_states() {
     assert!(!poses["released"].as_array().unwrap().is_empty(), "a released cell at some sample");
     let expected = dir.path().join("expected.json");
     std::fs::write(&expected, serde_json::to_vec(&poses).unwrap()).unwrap();
-    if let Some(report) = blender_check(&glb, &usda, &expected) {
+    if let Some(report) = blender_check(Some(&glb), Some(&usda), &expected) {
         eprintln!("Blender: {report}");
         for format in ["usd", "gltf"] {
             assert!(report[format]["hidden_samples"].as_u64().unwrap() >= 1, "{report:#}");

@@ -62,7 +62,12 @@ pub fn expected_poses(rec: &SimRecording, centroids: &[DVec3]) -> serde_json::Va
     }
     let samples: Vec<_> = picks
         .iter()
-        .map(|&k| serde_json::json!({ "frame": rec.stamps[k].number, "time": rec.stamps[k].time }))
+        // The time as glTF stores it (f32): a player at the frame's time is at or after its
+        // key, so that a STEP key (a cell hidden from this frame on) shows.
+        .map(|&k| {
+            let time = rec.stamps[k].time as f32 as f64;
+            serde_json::json!({ "frame": rec.stamps[k].number, "time": time })
+        })
         .collect();
     serde_json::json!({
         "fps": rec.fps,
@@ -112,7 +117,11 @@ pub fn blender_python() -> Option<PathBuf> {
 /// (`tools/clients/blender_check.py`), after the steps the README gives a Blender user (the
 /// frame rate; for the glTF, the frame range), and checks names, frame range, hidden cells,
 /// the animated attached state (USD) and every cell's world pose at each sample.
-pub fn blender_check(glb: &Path, usda: &Path, expected: &Path) -> Option<serde_json::Value> {
+pub fn blender_check(
+    glb: Option<&Path>,
+    usda: Option<&Path>,
+    expected: &Path,
+) -> Option<serde_json::Value> {
     let Some(python) = blender_python() else {
         eprintln!(
             "SKIPPED the Blender import check: no Blender Python module in target/clients/bpy \
@@ -120,24 +129,22 @@ pub fn blender_check(glb: &Path, usda: &Path, expected: &Path) -> Option<serde_j
         );
         return None;
     };
-    let out = Command::new(python)
-        .arg(repo_root().join("tools/clients/blender_check.py"))
-        .arg("--by-hand")
-        .arg("--expected")
-        .arg(expected)
-        .arg("--gltf")
-        .arg(glb)
-        .arg("--usd")
-        .arg(usda)
-        .output()
-        .expect("the Blender Python");
+    let mut command = Command::new(python);
+    command.arg(repo_root().join("tools/clients/blender_check.py"));
+    command.arg("--by-hand").arg("--expected").arg(expected);
+    if let Some(glb) = glb {
+        command.arg("--gltf").arg(glb);
+    }
+    if let Some(usda) = usda {
+        command.arg("--usd").arg(usda);
+    }
+    let out = command.output().expect("the Blender Python");
     let stderr = String::from_utf8_lossy(&out.stderr);
     let report: serde_json::Value =
         serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| {
-            panic!(
-                "blender_check.py gave no report ({e}): {}",
-                &stderr[stderr.len().saturating_sub(3000)..]
-            )
+            let tail: String = stderr.chars().rev().take(3000).collect();
+            let tail: String = tail.chars().rev().collect();
+            panic!("blender_check.py gave no report ({e}): {tail}")
         });
     assert!(out.status.success(), "Blender imports the exports wrong: {report:#}");
     Some(report)

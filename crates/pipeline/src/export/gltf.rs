@@ -32,6 +32,7 @@ use std::path::Path;
 use gltf::json;
 use json::validation::{Checked::Valid, USize64};
 use tessera_core::CellState;
+use tessera_core::glam::DVec3;
 
 use super::common::{self, Checked, FlatMesh, body_names, flag_runs, release};
 use super::{ExportError, ExportInput, ExportSummary, FrameRange, Progress};
@@ -50,6 +51,8 @@ pub struct GltfSettings {
     /// Base colour (linear RGB, \[0, 1\]) of the material used when no per-body colours are
     /// given. Default: `[0.8, 0.8, 0.8]`.
     pub base_color: [f32; 3],
+    /// How cells become glTF objects. Default: [`GltfLayout::Nodes`].
+    pub layout: GltfLayout,
     /// Roughness of the materials, \[0, 1\]. Default: 0.7.
     pub roughness: f32,
     /// Add `TEXCOORD_0`, a planar projection of each face on the plane of its dominant axis
@@ -65,11 +68,31 @@ impl Default for GltfSettings {
             hidden_as_scale: true,
             state_extras: true,
             base_color: [0.8, 0.8, 0.8],
+            layout: GltfLayout::Nodes,
             roughness: 0.7,
             planar_uvs: false,
         }
     }
 }
+
+/// How the cells of a glTF file are laid out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GltfLayout {
+    /// One node per cell with its own mesh, animated (the default): every cell is an object
+    /// in every program.
+    #[default]
+    Nodes,
+    /// Skinned meshes of [`SKIN_CELLS`] cells each, one joint per cell: the joints carry the
+    /// cells' names and animation, and each cell's vertices follow its joint. The same
+    /// animation in every player, and what Blender's glTF importer reads fastest (the demo's
+    /// 5000 cells as 20 armatures of 250 bones); cells are bones there, not objects.
+    Skinned,
+}
+
+/// Cells per skinned mesh in [`GltfLayout::Skinned`]: Blender's importer slows down with
+/// both many bones per armature and many armatures, and is fastest near this size.
+pub const SKIN_CELLS: usize = 250;
 
 /// Writes the recording as a GLB file at `path` (through a temporary file renamed into
 /// place). Progress counts bodies.
@@ -124,6 +147,9 @@ fn write_gltf_to(
     // and accessors.
     let mut glb = GlbBuilder::new();
     let material_of_body = push_materials(&mut glb, &c, settings);
+    if settings.layout == GltfLayout::Skinned {
+        return write_skinned(glb, &c, settings, &material_of_body, out, path, progress);
+    }
     let meshes = push_meshes(&mut glb, &c, settings, &material_of_body);
     let keys = push_keys(&mut glb, &c, settings);
     let names = body_names(c.rec);
@@ -140,7 +166,7 @@ fn write_gltf_to(
         let node = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
         children.push(node);
         let mesh = meshes.mesh_of[&(c.cell(b), material_of_body[b])];
-        glb.root.nodes.push(body_node(&c, settings, &keys, b, mesh, names[b].clone())?);
+        glb.root.nodes.push(body_node(&c, settings, &keys, b, Some(mesh), names[b].clone())?);
         hidden_rank += keys.push_channels(&mut glb, &mut animation, node, b, hidden_rank);
         if let Some(p) = progress.as_mut()
             && (b % 256 == 255 || b + 1 == c.bodies)
@@ -155,14 +181,7 @@ fn write_gltf_to(
         ..Default::default()
     });
     glb.root.animations.push(animation);
-    let frames: Vec<i64> = c.frames.iter().map(|&f| c.number(f)).collect();
-    glb.root.scenes.push(json::Scene {
-        extensions: None,
-        extras: Some(raw_json(&serde_json::json!({ "fps": c.rec.fps, "frames": frames }))?),
-        name: Some("tessera".into()),
-        nodes: vec![parent],
-    });
-    glb.root.scene = Some(json::Index::new(0));
+    push_scene(&mut glb, &c, vec![parent])?;
     let bytes = glb.finish(out, path)?;
     Ok(ExportSummary {
         files: Vec::new(),
@@ -172,6 +191,197 @@ fn write_gltf_to(
         bodies: c.bodies,
         vertices: meshes.vertices,
         faces: meshes.triangles,
+    })
+}
+
+/// The scene, with `nodes` at its root and the frame rate and frame numbers as extras.
+fn push_scene(
+    glb: &mut GlbBuilder,
+    c: &Checked<'_>,
+    nodes: Vec<json::Index<json::Node>>,
+) -> Result<(), ExportError> {
+    let frames: Vec<i64> = c.frames.iter().map(|&f| c.number(f)).collect();
+    glb.root.scenes.push(json::Scene {
+        extensions: None,
+        extras: Some(raw_json(&serde_json::json!({ "fps": c.rec.fps, "frames": frames }))?),
+        name: Some("tessera".into()),
+        nodes,
+    });
+    glb.root.scene = Some(json::Index::new(0));
+    Ok(())
+}
+
+/// [`GltfLayout::Skinned`]: per group of [`SKIN_CELLS`] bodies, a root node `cells_GGG` whose
+/// children are the bodies' joints (named, animated and with extras as the nodes of the
+/// other layout), a skin over them (inverse bind matrices: minus each rest centroid), and a
+/// node `cells_GGG_mesh` at the scene's root with the group's mesh: every body's cell at
+/// rest, one primitive per material, each vertex weighted 1 on its body's joint.
+fn write_skinned(
+    mut glb: GlbBuilder,
+    c: &Checked<'_>,
+    settings: &GltfSettings,
+    material_of_body: &[usize],
+    out: &mut dyn Write,
+    path: &Path,
+    mut progress: Progress<'_>,
+) -> Result<ExportSummary, ExportError> {
+    use json::accessor::{ComponentType, Type};
+    use json::buffer::Target;
+    use json::mesh::Semantic;
+    let keys = push_keys(&mut glb, c, settings);
+    let names = body_names(c.rec);
+    let mut cell_mesh: HashMap<usize, FlatMesh> = HashMap::new();
+    let mut animation = json::Animation {
+        extensions: None,
+        extras: None,
+        channels: Vec::new(),
+        name: Some("simulation".into()),
+        samplers: Vec::new(),
+    };
+    let (mut vertices, mut triangles) = (0usize, 0usize);
+    let (mut roots, mut mesh_nodes) = (Vec::new(), Vec::new());
+    let mut hidden_rank = 0usize;
+    for (g, start) in (0..c.bodies).step_by(SKIN_CELLS).enumerate() {
+        let bodies = start..(start + SKIN_CELLS).min(c.bodies);
+        // The joints, animated.
+        let mut joints = Vec::with_capacity(bodies.len());
+        let mut bind = Vec::with_capacity(bodies.len() * 16);
+        for b in bodies.clone() {
+            let node = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
+            joints.push(node);
+            glb.root.nodes.push(body_node(c, settings, &keys, b, None, names[b].clone())?);
+            hidden_rank += keys.push_channels(&mut glb, &mut animation, node, b, hidden_rank);
+            let o = c.centroid(b).as_vec3();
+            bind.extend_from_slice(&[
+                1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -o.x, -o.y, -o.z, 1.0,
+            ]);
+        }
+        let root = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
+        glb.root.nodes.push(json::Node {
+            name: Some(format!("cells_{g:03}")),
+            children: Some(joints.clone()),
+            ..Default::default()
+        });
+        roots.push(root);
+        let bind_view = glb.view(&f32_bytes(&bind), None);
+        let ibm = glb.accessor(Acc {
+            view: bind_view,
+            offset: 0,
+            count: joints.len(),
+            component: ComponentType::F32,
+            kind: Type::Mat4,
+            min: None,
+            max: None,
+        });
+        let skin = json::Index::<json::Skin>::new(glb.root.skins.len() as u32);
+        glb.root.skins.push(json::Skin {
+            extensions: None,
+            extras: None,
+            inverse_bind_matrices: Some(ibm),
+            joints,
+            name: Some(format!("cells_{g:03}")),
+            skeleton: Some(root),
+        });
+        // The group's mesh: per material, every body's cell at rest and its joint.
+        let mut materials: Vec<usize> = bodies.clone().map(|b| material_of_body[b]).collect();
+        materials.sort_unstable();
+        materials.dedup();
+        let mut parts = Vec::with_capacity(materials.len());
+        for &material in &materials {
+            let mut part = FlatMesh::default();
+            let mut joint_of_vertex: Vec<u16> = Vec::new();
+            for (j, b) in bodies.clone().enumerate() {
+                if material_of_body[b] != material {
+                    continue;
+                }
+                let cell = c.cell(b);
+                let m = cell_mesh
+                    .entry(cell)
+                    .or_insert_with(|| common::flat_mesh(c.tess, cell, DVec3::ZERO));
+                let base = part.positions.len() as u32;
+                part.positions.extend_from_slice(&m.positions);
+                part.normals.extend_from_slice(&m.normals);
+                part.uvs.extend_from_slice(&m.uvs);
+                part.indices.extend(m.indices.iter().map(|i| i + base));
+                joint_of_vertex.extend(std::iter::repeat_n(j as u16, m.positions.len()));
+            }
+            parts.push((material, part, joint_of_vertex));
+        }
+        let packed: Vec<(&FlatMesh, Vec<&[[f32; 2]]>)> = parts
+            .iter()
+            .map(|(_, m, _)| {
+                (m, if settings.planar_uvs { vec![m.uvs.as_slice()] } else { Vec::new() })
+            })
+            .collect();
+        let accessors = glb.pack_meshes(&packed);
+        let mut primitives = Vec::with_capacity(parts.len());
+        for ((material, part, joint_of_vertex), mut acc) in parts.iter().zip(accessors) {
+            let n = part.positions.len();
+            vertices += n;
+            triangles += part.indices.len() / 3;
+            let mut joint_bytes = Vec::with_capacity(n * 8);
+            let mut weight_bytes = Vec::with_capacity(n * 16);
+            for &j in joint_of_vertex {
+                for k in [j, 0, 0, 0] {
+                    joint_bytes.extend_from_slice(&k.to_le_bytes());
+                }
+                weight_bytes.extend_from_slice(&f32_bytes(&[1.0, 0.0, 0.0, 0.0]));
+            }
+            let jv = glb.strided_view(&joint_bytes, Some(Target::ArrayBuffer), Some(8));
+            let wv = glb.strided_view(&weight_bytes, Some(Target::ArrayBuffer), Some(16));
+            let vertex_acc = |view, component| Acc {
+                view,
+                offset: 0,
+                count: n,
+                component,
+                kind: Type::Vec4,
+                min: None,
+                max: None,
+            };
+            let joints = glb.accessor(vertex_acc(jv, ComponentType::U16));
+            let weights = glb.accessor(vertex_acc(wv, ComponentType::F32));
+            acc.attributes.push((Semantic::Joints(0), joints));
+            acc.attributes.push((Semantic::Weights(0), weights));
+            primitives.push(acc.primitive(json::Index::new(*material as u32)));
+        }
+        let mesh = json::Index::<json::Mesh>::new(glb.root.meshes.len() as u32);
+        glb.root.meshes.push(json::Mesh {
+            extensions: None,
+            extras: None,
+            name: Some(format!("cells_{g:03}")),
+            primitives,
+            weights: None,
+        });
+        mesh_nodes.push(json::Index::<json::Node>::new(glb.root.nodes.len() as u32));
+        glb.root.nodes.push(json::Node {
+            name: Some(format!("cells_{g:03}_mesh")),
+            mesh: Some(mesh),
+            skin: Some(skin),
+            ..Default::default()
+        });
+        if let Some(p) = progress.as_mut() {
+            p(bodies.end, c.bodies);
+        }
+    }
+    let parent = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
+    glb.root.nodes.push(json::Node {
+        name: Some("cells".into()),
+        children: Some(roots),
+        ..Default::default()
+    });
+    glb.root.animations.push(animation);
+    let mut nodes = vec![parent];
+    nodes.extend(mesh_nodes);
+    push_scene(&mut glb, c, nodes)?;
+    let bytes = glb.finish(out, path)?;
+    Ok(ExportSummary {
+        files: Vec::new(),
+        skipped: Vec::new(),
+        bytes,
+        frames: c.frames.len(),
+        bodies: c.bodies,
+        vertices,
+        faces: triangles,
     })
 }
 
@@ -387,7 +597,7 @@ fn body_node(
     settings: &GltfSettings,
     keys: &Keys,
     b: usize,
-    mesh: json::Index<json::Mesh>,
+    mesh: Option<json::Index<json::Mesh>>,
     name: String,
 ) -> Result<json::Node, ExportError> {
     let first = c.frames[0];
@@ -408,7 +618,7 @@ fn body_node(
         None
     };
     Ok(json::Node {
-        mesh: Some(mesh),
+        mesh,
         name: Some(name),
         translation: Some(t0.to_array()),
         rotation: Some(json::scene::UnitQuaternion(q0.to_array())),

@@ -39,7 +39,7 @@ use tessera_core::{SimRecording, Tessellation};
 
 pub use common::body_names;
 pub use error::ExportError;
-pub use gltf::{GltfSettings, export_gltf, write_gltf};
+pub use gltf::{GltfLayout, GltfSettings, export_gltf, write_gltf};
 pub use points::{PointsSettings, export_points};
 pub use sequence::{MeshFormat, MeshSequenceSettings, export_mesh_sequence};
 pub use usd::{UsdSettings, export_usd, write_usd};

@@ -149,7 +149,7 @@ fn write_job(
     Ok(match job {
         Job::Gltf => export::export_gltf(
             input,
-            &export::GltfSettings { frames: range, ..Default::default() },
+            &export::GltfSettings { frames: range, layout: o.gltf_layout, ..Default::default() },
             &out.join(format!("{name}.glb")),
             None,
         )?,
