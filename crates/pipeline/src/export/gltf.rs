@@ -215,7 +215,8 @@ fn push_scene(
 /// children are the bodies' joints (named, animated and with extras as the nodes of the
 /// other layout), a skin over them (inverse bind matrices: minus each rest centroid), and a
 /// node `cells_GGG_mesh` at the scene's root with the group's mesh: every body's cell at
-/// rest, one primitive per material, each vertex weighted 1 on its body's joint.
+/// rest (corners shared, no normals, so shaded flat; with planar UVs, a corner per face and
+/// its normal), one primitive per material, each vertex weighted 1 on its body's joint.
 fn write_skinned(
     mut glb: GlbBuilder,
     c: &Checked<'_>,
@@ -295,9 +296,13 @@ fn write_skinned(
                     continue;
                 }
                 let cell = c.cell(b);
-                let m = cell_mesh
-                    .entry(cell)
-                    .or_insert_with(|| common::flat_mesh(c.tess, cell, DVec3::ZERO));
+                let m = cell_mesh.entry(cell).or_insert_with(|| {
+                    if settings.planar_uvs {
+                        common::flat_mesh(c.tess, cell, DVec3::ZERO)
+                    } else {
+                        shared_mesh(c, cell)
+                    }
+                });
                 let base = part.positions.len() as u32;
                 part.positions.extend_from_slice(&m.positions);
                 part.normals.extend_from_slice(&m.normals);
@@ -383,6 +388,25 @@ fn write_skinned(
         vertices,
         faces: triangles,
     })
+}
+
+/// Cell `cell` at rest with each corner shared by its faces and no normals: the players
+/// shade a primitive without normals flat (as the glTF specification requires), so it looks
+/// like [`common::flat_mesh`] with about a third of the vertices, which is what the skinned
+/// layout's import time in Blender grows with.
+fn shared_mesh(c: &Checked<'_>, cell: usize) -> FlatMesh {
+    let poly = c.tess.polyhedra.cell(cell);
+    let mut m = FlatMesh::default();
+    m.positions = poly.vertices.iter().map(|v| v.as_vec3().to_array()).collect();
+    for face in poly.faces() {
+        if face.len() < 3 || common::face_normal(poly.vertices, face).is_none() {
+            continue;
+        }
+        for k in 1..face.len() - 1 {
+            m.indices.extend_from_slice(&[face[0], face[k], face[k + 1]]);
+        }
+    }
+    m
 }
 
 /// Materials: one, or one per distinct body colour in order of first use. Returns each
@@ -748,7 +772,8 @@ impl GlbBuilder {
     }
 
     /// Views and accessors of flat meshes, packed into one view per attribute (and one for
-    /// 16-bit, one for 32-bit indices): POSITION (with min/max), NORMAL, the given texture
+    /// 16-bit, one for 32-bit indices): POSITION (with min/max), NORMAL (unless no mesh has
+    /// normals), the given texture
     /// coordinate sets (TEXCOORD_0, TEXCOORD_1, ...; every mesh must give as many), indices
     /// (16-bit when the mesh has at most 65535 vertices).
     pub fn pack_meshes(&mut self, meshes: &[(&FlatMesh, Vec<&[[f32; 2]]>)]) -> Vec<MeshAccessors> {
@@ -782,7 +807,9 @@ impl GlbBuilder {
             }
         }
         let pos_view = self.strided_view(&pos, Some(Target::ArrayBuffer), Some(12));
-        let nrm_view = self.strided_view(&nrm, Some(Target::ArrayBuffer), Some(12));
+        // Meshes without normals (flat shading by the glTF specification's rule) have none.
+        let nrm_view =
+            (!nrm.is_empty()).then(|| self.strided_view(&nrm, Some(Target::ArrayBuffer), Some(12)));
         let uv_views: Vec<_> =
             uvs.iter().map(|u| self.strided_view(u, Some(Target::ArrayBuffer), Some(8))).collect();
         let short_view =
@@ -818,10 +845,12 @@ impl GlbBuilder {
                 Semantic::Positions,
                 self.accessor(acc(pos_view, 12, Type::Vec3, min, max)),
             ));
-            attributes.push((
-                Semantic::Normals,
-                self.accessor(acc(nrm_view, 12, Type::Vec3, None, None)),
-            ));
+            if let Some(nrm_view) = nrm_view {
+                attributes.push((
+                    Semantic::Normals,
+                    self.accessor(acc(nrm_view, 12, Type::Vec3, None, None)),
+                ));
+            }
             for (k, &view) in uv_views.iter().enumerate() {
                 let a = self.accessor(acc(view, 8, Type::Vec2, None, None));
                 attributes.push((Semantic::TexCoords(k as u32), a));
