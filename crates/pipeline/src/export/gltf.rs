@@ -396,8 +396,10 @@ fn write_skinned(
 /// layout's import time in Blender grows with.
 fn shared_mesh(c: &Checked<'_>, cell: usize) -> FlatMesh {
     let poly = c.tess.polyhedra.cell(cell);
-    let mut m = FlatMesh::default();
-    m.positions = poly.vertices.iter().map(|v| v.as_vec3().to_array()).collect();
+    let mut m = FlatMesh {
+        positions: poly.vertices.iter().map(|v| v.as_vec3().to_array()).collect(),
+        ..Default::default()
+    };
     for face in poly.faces() {
         if face.len() < 3 || common::face_normal(poly.vertices, face).is_none() {
             continue;
