@@ -183,15 +183,20 @@ fn write_gltf_to(
     glb.root.animations.push(animation);
     push_scene(&mut glb, &c, vec![parent])?;
     let bytes = glb.finish(out, path)?;
-    Ok(ExportSummary {
+    Ok(summary(&c, bytes, meshes.vertices, meshes.triangles))
+}
+
+/// What an export of `c` wrote: `bytes`, and `vertices` and `triangles` in its meshes.
+fn summary(c: &Checked<'_>, bytes: u64, vertices: usize, triangles: usize) -> ExportSummary {
+    ExportSummary {
         files: Vec::new(),
         skipped: Vec::new(),
         bytes,
         frames: c.frames.len(),
         bodies: c.bodies,
-        vertices: meshes.vertices,
-        faces: meshes.triangles,
-    })
+        vertices,
+        faces: triangles,
+    }
 }
 
 /// The scene, with `nodes` at its root and the frame rate and frame numbers as extras.
@@ -379,15 +384,7 @@ fn write_skinned(
     nodes.extend(mesh_nodes);
     push_scene(&mut glb, c, nodes)?;
     let bytes = glb.finish(out, path)?;
-    Ok(ExportSummary {
-        files: Vec::new(),
-        skipped: Vec::new(),
-        bytes,
-        frames: c.frames.len(),
-        bodies: c.bodies,
-        vertices,
-        faces: triangles,
-    })
+    Ok(summary(c, bytes, vertices, triangles))
 }
 
 /// Cell `cell` at rest with each corner shared by its faces and no normals: the players

@@ -168,6 +168,21 @@ fn write_usd_to(
     })
 }
 
+/// The exported frames (numbers) at which body `b`'s `flag` changes, the first included,
+/// with its value from there on.
+fn changes(c: &Checked<'_>, b: usize, flag: CellState) -> Vec<(i64, bool)> {
+    let mut out = Vec::new();
+    let mut prev: Option<bool> = None;
+    for &f in &c.frames {
+        let on = c.state(f, b).contains(flag);
+        if prev != Some(on) {
+            out.push((c.number(f), on));
+        }
+        prev = Some(on);
+    }
+    out
+}
+
 /// The text of body `b`'s prims, with its vertex and face counts.
 fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String, usize, usize) {
     let d = s.decimals;
@@ -183,13 +198,8 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
             let _ = writeln!(t, "        custom int tessera:releasedFrame = {frame}");
         }
         t.push_str("        custom bool tessera:attached.timeSamples = {\n");
-        let mut prev: Option<bool> = None;
-        for &f in &c.frames {
-            let on = c.state(f, b).contains(CellState::ATTACHED);
-            if prev != Some(on) {
-                let _ = writeln!(t, "            {}: {},", c.number(f), u8::from(on));
-            }
-            prev = Some(on);
+        for (frame, on) in changes(c, b, CellState::ATTACHED) {
+            let _ = writeln!(t, "            {frame}: {},", u8::from(on));
         }
         t.push_str("        }\n");
     }
@@ -221,14 +231,9 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
     let hides = c.frames.iter().any(|&f| c.state(f, b).contains(CellState::HIDDEN));
     if hides {
         t.push_str("        token visibility.timeSamples = {\n");
-        let mut prev: Option<bool> = None;
-        for &f in &c.frames {
-            let hidden = c.state(f, b).contains(CellState::HIDDEN);
-            if prev != Some(hidden) {
-                let token = if hidden { "invisible" } else { "inherited" };
-                let _ = writeln!(t, "            {}: \"{token}\",", c.number(f));
-            }
-            prev = Some(hidden);
+        for (frame, hidden) in changes(c, b, CellState::HIDDEN) {
+            let token = if hidden { "invisible" } else { "inherited" };
+            let _ = writeln!(t, "            {frame}: \"{token}\",");
         }
         // The same as a scale, for importers that ignore visibility samples: each change
         // is held from the frame before it, so nothing shrinks gradually.
@@ -324,13 +329,8 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
         t.push_str(
             "            bool[] primvars:tessera:attached (\n                interpolation = \"constant\"\n            )\n            bool[] primvars:tessera:attached.timeSamples = {\n",
         );
-        let mut prev: Option<bool> = None;
-        for &f in &c.frames {
-            let on = c.state(f, b).contains(CellState::ATTACHED);
-            if prev != Some(on) {
-                let _ = writeln!(t, "                {}: [{}],", c.number(f), u8::from(on));
-            }
-            prev = Some(on);
+        for (frame, on) in changes(c, b, CellState::ATTACHED) {
+            let _ = writeln!(t, "                {frame}: [{}],", u8::from(on));
         }
         t.push_str("            }\n");
     }
