@@ -153,13 +153,7 @@ fn write_gltf_to(
     let meshes = push_meshes(&mut glb, &c, settings, &material_of_body);
     let keys = push_keys(&mut glb, &c, settings);
     let names = body_names(c.rec);
-    let mut animation = json::Animation {
-        extensions: None,
-        extras: None,
-        channels: Vec::new(),
-        name: Some("simulation".into()),
-        samplers: Vec::new(),
-    };
+    let mut animation = new_animation();
     let mut children = Vec::with_capacity(c.bodies);
     let mut hidden_rank = 0usize;
     for b in 0..c.bodies {
@@ -174,28 +168,64 @@ fn write_gltf_to(
             p(b + 1, c.bodies);
         }
     }
+    let done = Cells {
+        children,
+        roots: Vec::new(),
+        animation,
+        vertices: meshes.vertices,
+        triangles: meshes.triangles,
+    };
+    finish_file(glb, &c, done, out, path)
+}
+
+/// What a layout made: the children of the `cells` node, other root nodes, the animation, and
+/// the vertices and triangles of its meshes.
+struct Cells {
+    children: Vec<json::Index<json::Node>>,
+    roots: Vec<json::Index<json::Node>>,
+    animation: json::Animation,
+    vertices: usize,
+    triangles: usize,
+}
+
+/// Adds the `cells` node, the animation and the scene, and writes the file.
+fn finish_file(
+    mut glb: GlbBuilder,
+    c: &Checked<'_>,
+    cells: Cells,
+    out: &mut dyn Write,
+    path: &Path,
+) -> Result<ExportSummary, ExportError> {
     let parent = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
     glb.root.nodes.push(json::Node {
         name: Some("cells".into()),
-        children: Some(children),
+        children: Some(cells.children),
         ..Default::default()
     });
-    glb.root.animations.push(animation);
-    push_scene(&mut glb, &c, vec![parent])?;
+    glb.root.animations.push(cells.animation);
+    let mut nodes = vec![parent];
+    nodes.extend(cells.roots);
+    push_scene(&mut glb, c, nodes)?;
     let bytes = glb.finish(out, path)?;
-    Ok(summary(&c, bytes, meshes.vertices, meshes.triangles))
-}
-
-/// What an export of `c` wrote: `bytes`, and `vertices` and `triangles` in its meshes.
-fn summary(c: &Checked<'_>, bytes: u64, vertices: usize, triangles: usize) -> ExportSummary {
-    ExportSummary {
+    Ok(ExportSummary {
         files: Vec::new(),
         skipped: Vec::new(),
         bytes,
         frames: c.frames.len(),
         bodies: c.bodies,
-        vertices,
-        faces: triangles,
+        vertices: cells.vertices,
+        faces: cells.triangles,
+    })
+}
+
+/// The animation all cells' channels go into.
+fn new_animation() -> json::Animation {
+    json::Animation {
+        extensions: None,
+        extras: None,
+        channels: Vec::new(),
+        name: Some("simulation".into()),
+        samplers: Vec::new(),
     }
 }
 
@@ -237,13 +267,7 @@ fn write_skinned(
     let keys = push_keys(&mut glb, c, settings);
     let names = body_names(c.rec);
     let mut cell_mesh: HashMap<usize, FlatMesh> = HashMap::new();
-    let mut animation = json::Animation {
-        extensions: None,
-        extras: None,
-        channels: Vec::new(),
-        name: Some("simulation".into()),
-        samplers: Vec::new(),
-    };
+    let mut animation = new_animation();
     let (mut vertices, mut triangles) = (0usize, 0usize);
     let (mut roots, mut mesh_nodes) = (Vec::new(), Vec::new());
     let mut hidden_rank = 0usize;
@@ -373,18 +397,8 @@ fn write_skinned(
             p(bodies.end, c.bodies);
         }
     }
-    let parent = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
-    glb.root.nodes.push(json::Node {
-        name: Some("cells".into()),
-        children: Some(roots),
-        ..Default::default()
-    });
-    glb.root.animations.push(animation);
-    let mut nodes = vec![parent];
-    nodes.extend(mesh_nodes);
-    push_scene(&mut glb, c, nodes)?;
-    let bytes = glb.finish(out, path)?;
-    Ok(summary(c, bytes, vertices, triangles))
+    let done = Cells { children: roots, roots: mesh_nodes, animation, vertices, triangles };
+    finish_file(glb, c, done, out, path)
 }
 
 /// Cell `cell` at rest with each corner shared by its faces and no normals: the players
