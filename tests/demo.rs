@@ -117,7 +117,9 @@ fn vat_worst_error(dir: &Path, name: &str, rec: &SimRecording) -> f32 {
                 assert!(scale < 0.01, "hidden body {body} plays at scale {scale}");
                 continue;
             }
-            let want = rec.poses[k * bodies + body].transform_point(p);
+            // The mesh is each cell at the first frame's pose.
+            let rest = rec.poses[body].inverse().transform_point(p);
+            let want = rec.poses[k * bodies + body].transform_point(rest);
             worst = worst.max((played - want).length() / vat.diagonal);
             checked += 1;
         }

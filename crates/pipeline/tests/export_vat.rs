@@ -75,10 +75,13 @@ fn round_trip(settings: &VatSettings) -> f32 {
     for (i, &p) in stored.vertices.iter().enumerate() {
         let body = i / 24;
         assert_eq!(vat.body_of(i), body, "texel of vertex {i}");
+        // The mesh is each cell posed at the first frame, its pivot the centroid there.
+        let first = rec.poses[body];
         let pivot = vat.pivot[i];
-        let centroid =
-            vat.client.import_point(tess.centroids[rec.body_cell[body] as usize].as_vec3());
+        let c = tess.centroids[rec.body_cell[body] as usize].as_vec3();
+        let centroid = vat.client.import_point(first.transform_point(c));
         assert!((pivot - centroid).length() < 1e-6 * centroid.length().max(1.0), "pivot {pivot}");
+        let rest = first.inverse().transform_point(p);
         for k in 0..FRAMES {
             let (played, scale) = vat.play(i, k);
             let hidden = rec.states[k * BODIES + body].contains(tessera_core::CellState::HIDDEN);
@@ -88,7 +91,7 @@ fn round_trip(settings: &VatSettings) -> f32 {
             }
             assert!((scale - 1.0).abs() < 1e-3, "scale {scale}");
             // The recorded vertex, in the client's frame.
-            let want = vat.client.import_point(rec.poses[k * BODIES + body].transform_point(p));
+            let want = vat.client.import_point(rec.poses[k * BODIES + body].transform_point(rest));
             worst = worst.max((played - want).length() / vat.diagonal);
         }
     }
@@ -254,25 +257,35 @@ fn random_rotations_decode_as_the_labs_shader_reads_them() {
         };
         export::export_vat(&ExportInput::new(&tess, &rec), &settings, dir.path(), None).unwrap();
         let vat = Vat::read_as(dir.path(), "random", client(engine));
-        // The recorded rotations and positions in the client's frame.
-        let seen =
-            |(q, p): (Quat, Vec3)| (imported_rotation(vat.client, q), vat.client.import_point(p));
+        // The recorded rotations (from the first frame's pose, the mesh's) and positions, in
+        // the client's frame.
+        let seen = |b: usize, (q, p): (Quat, Vec3)| {
+            let q: Quat = q * truth[b].0.inverse();
+            (imported_rotation(vat.client, q), vat.client.import_point(p))
+        };
+        // The mesh as stored: each piece posed at the first frame.
+        let stored = Vat::read(dir.path(), "random");
         let (mut worst_deg, mut worst_pos) = (0f64, 0f32);
         for b in 0..PIECES {
             let vertex = b * 24;
             assert_eq!(vat.body_of(vertex), b);
+            let rest = rec.poses[b].inverse().transform_point(stored.vertices[vertex]);
             for k in 0..STEPS {
-                let (q0, p0) = seen(truth[k * PIECES + b]);
+                let (q0, p0) = seen(b, truth[k * PIECES + b]);
                 let plain = vat.sample(vertex, k, 0.0, false);
                 worst_deg = worst_deg.max(angle_deg(plain.rotation, q0));
                 worst_pos = worst_pos.max((plain.position - p0).length() / vat.diagonal);
+                // The whole vertex, where the recording puts it at this frame.
+                let want = vat.client.import_point(rec.poses[k * PIECES + b].transform_point(rest));
+                worst_pos = worst_pos.max((plain.vertex - want).length() / vat.diagonal);
                 for t in [0.0, 0.25, 0.5, 0.75] {
                     let s = vat.sample(vertex, k, t, true);
                     let finite = s.rotation.is_finite() && s.vertex.is_finite();
                     assert!(finite, "{engine} {encoding:?}: NaN at piece {b}, frame {k}, t {t}");
                     // The last frame holds its rotation (its position moves on toward the
                     // first frame, as the shader wraps).
-                    let Some((q1, p1)) = truth.get((k + 1) * PIECES + b).copied().map(seen) else {
+                    let Some((q1, p1)) = truth.get((k + 1) * PIECES + b).map(|&t| seen(b, t))
+                    else {
                         worst_deg = worst_deg.max(angle_deg(s.rotation, q0));
                         continue;
                     };

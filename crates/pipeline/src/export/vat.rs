@@ -7,7 +7,8 @@
 //!
 //! - `NAME_pos.exr`: position texture, RGBA;
 //! - `NAME_rot.exr`: rotation texture, RGBA;
-//! - `NAME_mesh.glb`: the rest mesh, every body's cell at its rest position;
+//! - `NAME_mesh.glb`: the mesh, every body's cell posed as at the first exported frame (so
+//!   that the mesh shows frame 1 as imported, and Labs' Animate First Frame may stay off);
 //! - `NAME_data.json`: the material parameters and the conventions below.
 //!
 //! # Texture layout
@@ -20,8 +21,8 @@
 //! (8192): when the frames' rows would pass it, the texture widens instead, as far as needed.
 //! A texture needs at least 2 frames.
 //!
-//! - Position texel RGB: the world position of the piece's pivot (its cell's rest centroid)
-//!   at that frame, in the axes and units of [`VatSettings::engine`] ([`VatEngine`]). With [`VatEncoding::Hdr`] (default) the raw value in metres; with
+//! - Position texel RGB: the world position of the piece's pivot (its cell's centroid) at
+//!   that frame, in the axes and units of [`VatSettings::engine`] ([`VatEngine`]). With [`VatEncoding::Hdr`] (default) the raw value in metres; with
 //!   [`VatEncoding::Normalized`] `(p - bound_min) / (bound_max - bound_min)` per axis, using
 //!   the *encoded* bounds of the JSON (below), as Labs' LDR mode does.
 //! - Position texel A: `(i + s) / 4` where `i` in 0..4 says which quaternion component the
@@ -29,8 +30,9 @@
 //!   `1 - 1/256` for a hidden one. The Labs shader reads the piece scale as
 //!   `(1 - frac(4 A)) / denominator` ("Piece Scales are in Position Alpha"), so a hidden piece
 //!   shrinks to 1/256 of its size at its place.
-//! - Rotation texel RGB: the three other components of the piece's unit quaternion `q` in
-//!   the engine's axes ("smallest three"), as the Labs shader decodes them: it rebuilds `w = sqrt(1 - r² - g²
+//! - Rotation texel RGB: the three other components of the piece's unit quaternion `q`, its
+//!   rotation from the mesh's pose (the first frame's), in the engine's axes ("smallest
+//!   three"), as the Labs shader decodes them: it rebuilds `w = sqrt(1 - r² - g²
 //!   - b²)` and reads index 0 as `(x, y, z, w) = (r, g, b, w)`, 1 as `(w, g, b, r)`, 2 as
 //!   `(r, -w, b, -g)` and 3 as `(r, g, -w, -b)`. So the sign of `q` is chosen to make the
 //!   left-out component positive for indices 0 and 1 and negative for 2 and 3, and index 0
@@ -44,14 +46,14 @@
 //!   scales that mode's value by a digit of the bounds that this exporter keeps for its
 //!   flags, so interframe rotation needs HDR.
 //!
-//! A vertex of the rest mesh at `P` then plays at `rotate(q, P - pivot) + position`.
+//! A vertex of the mesh at `P` then plays at `rotate(q, P - pivot) + position`.
 //!
 //! # Rest mesh channels (glTF texture coordinate sets)
 //!
 //! - `TEXCOORD_0`: planar face projection, one unit per metre (for materials);
 //! - `TEXCOORD_1`: the piece's texel: `u = (column + 0.5) / width`,
 //!   `v = (row + 0.5) / height` of frame 1 (Labs' `uv2`);
-//! - `TEXCOORD_2`: `(pivot.x, 0)` (Labs' `uv3`);
+//! - `TEXCOORD_2`: `(pivot.x, 0)` (Labs' `uv3`), the pivot being the centroid at frame 1;
 //! - `TEXCOORD_3`: `(pivot.y, pivot.z)` (Labs' `uv4`).
 //!
 //! The `v` values are in glTF's convention (origin at the top left). Unity's glTF importers
@@ -95,8 +97,7 @@
 //! and flip `v`) keeping all UV sets; import both EXR files with sRGB off, no mipmaps, point
 //! filtering and no compression (RGBA Float, or Half with [`VatPrecision::F16`]); on the
 //! material set Position Texture and Rotation Texture, `Frame Count`, `Houdini FPS` and the
-//! six bounds from the JSON, Auto Playback on, Animate First Frame on (the mesh is at rest,
-//! not at frame 1), Interframe Interpolation as wanted, "Piece Scales are in Position Alpha"
+//! six bounds from the JSON, Auto Playback on, Interframe Interpolation as wanted, "Piece Scales are in Position Alpha"
 //! on (it hides the hidden pieces), "Positions Require Two Textures" off.
 //!
 //! Unreal (export with `engine = unreal`; SideFX Labs plug-in, material function
@@ -119,7 +120,7 @@ use exr::prelude::{
     Compression, Encoding, Image, LineOrder, SpecificChannels, Vec2, WritableImage, f16,
 };
 use tessera_core::CellState;
-use tessera_core::glam::{DVec3, Quat, Vec3};
+use tessera_core::glam::{Quat, Vec3};
 
 use super::common::{self, Checked, FlatMesh};
 use super::gltf::GlbBuilder;
@@ -150,7 +151,7 @@ pub enum VatPrecision {
 /// The engine whose SideFX Labs material plays the textures, as Labs' own engine presets
 /// name them: the axes, handedness and units of the texture values and bounds.
 ///
-/// The rest mesh (`NAME_mesh.glb`) is glTF whatever the engine (the engine's glTF importer
+/// The mesh (`NAME_mesh.glb`) is glTF whatever the engine (the engine's glTF importer
 /// converts it), and so are its pivot channels: only the textures and bounds change.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -398,7 +399,7 @@ fn interframe(q0: Quat, q1: Quat) -> f32 {
 /// Position alpha of a hidden piece: its scale decodes to 1/256.
 const HIDDEN_FRACTION: f32 = 1.0 - 1.0 / 256.0;
 
-/// Writes the VAT textures, rest mesh and JSON into folder `dir` (created when missing).
+/// Writes the VAT textures, mesh and JSON into folder `dir` (created when missing).
 /// Progress counts exported frames, then one step per file.
 pub fn export_vat(
     input: &ExportInput<'_>,
@@ -529,7 +530,9 @@ fn textures(
     for (k, &f) in c.frames.iter().enumerate() {
         let mut decoded = Vec::with_capacity(c.bodies);
         for b in 0..c.bodies {
+            // The rotation from the mesh's pose (the first frame's) to this frame's.
             let (p, q) = c.centred_pose(f, b);
+            let q = q * c.centred_pose(c.frames[0], b).1.inverse();
             let (p, q) = (settings.engine.position(p), settings.engine.rotation(q));
             let (x, y) = layout.texel(k, b);
             let at = (y * layout.width + x) * 4;
@@ -566,7 +569,7 @@ fn textures(
     (pos, rot)
 }
 
-/// Writes the rest mesh as a GLB at `path`; returns its size.
+/// Writes the mesh as a GLB at `path`; returns its size.
 fn write_rest_mesh(mesh: &RestMesh, name: &str, path: &Path) -> Result<u64, ExportError> {
     common::write_file_atomic(path, |out| {
         let mut glb = GlbBuilder::new();
@@ -646,14 +649,14 @@ fn data_json(
             "engine": settings.engine.name(),
             "axes": settings.engine.axes(),
             "mesh_axes": "glTF: metres, right-handed, +Y up (the engine's glTF importer converts it); its pivot channels too",
-            "first_frame": "the mesh is at rest, not at frame 1: turn on the material's Animate First Frame",
+            "first_frame": "the mesh is posed as at frame 1, so Animate First Frame may stay off",
             "channels": {
-                "position.rgb": "pivot (rest centroid) world position in the engine's axes and units; normalized: (p - bounds_min_encoded) / (bounds_max_encoded - bounds_min_encoded)",
+                "position.rgb": "pivot (the cell's centroid) world position in the engine's axes and units; normalized: (p - bounds_min_encoded) / (bounds_max_encoded - bounds_min_encoded)",
                 "position.a": "(i + s) / 4: i = left-out quaternion component (0 w, 1 x, 2 y, 3 z), s = 0 visible, 1 - 1/256 hidden",
-                "rotation.rgb": "smallest three components of the rotation in the engine's axes, as the Labs shader decodes them: left-out one positive for i=0, 1 and negative for i=2, 3; i=0 (x,y,z), i=1 (w,y,z), i=2 (x,-w,z), i=3 (x,y,-w); normalized: (c + 1) / 2",
+                "rotation.rgb": "smallest three components of the rotation from the mesh's pose (frame 1) in the engine's axes, as the Labs shader decodes them: left-out one positive for i=0, 1 and negative for i=2, 3; i=0 (x,y,z), i=1 (w,y,z), i=2 (x,-w,z), i=3 (x,y,-w); normalized: (c + 1) / 2",
                 "rotation.a": "hdr: interframe slerp data, the short-path angle to the next frame's decoded quaternion over pi, negative when that one is negated, 0 = hold; normalized: 0.5 (hold)",
                 "TEXCOORD_1": "piece texel of frame 1: ((column + 0.5) / width, (row + 0.5) / height), glTF v (top-left origin)",
-                "TEXCOORD_2": "(pivot.x, 0)",
+                "TEXCOORD_2": "(pivot.x, 0), pivot = the centroid at frame 1",
                 "TEXCOORD_3": "(pivot.y, pivot.z)",
                 "rows": "frame k (0-based) of body b: row k * rows_per_frame + b / width, column b % width; row 0 is the top"
             }
@@ -703,26 +706,31 @@ fn write_exr(
     std::fs::metadata(path).map(|m| m.len()).map_err(|e| ExportError::io(path, e))
 }
 
-/// The rest mesh and its texture coordinate sets 1 (texel), 2 and 3 (pivot).
+/// The mesh and its texture coordinate sets 1 (texel), 2 and 3 (pivot).
 type RestMesh = (FlatMesh, Vec<[f32; 2]>, Vec<[f32; 2]>, Vec<[f32; 2]>);
 
-/// Every body's cell at rest in one flat mesh, with the lookup and pivot channels.
+/// Every body's cell, posed as at the first frame, in one flat mesh, with the lookup and pivot channels.
 fn rest_mesh(c: &Checked<'_>, layout: Layout) -> RestMesh {
     let mut all = FlatMesh::default();
     let (mut uv1, mut uv2, mut uv3) = (Vec::new(), Vec::new(), Vec::new());
     let mut cache: std::collections::HashMap<usize, FlatMesh> = std::collections::HashMap::new();
     for b in 0..c.bodies {
         let cell = c.cell(b);
-        let m = cache.entry(cell).or_insert_with(|| common::flat_mesh(c.tess, cell, DVec3::ZERO));
+        let m = cache
+            .entry(cell)
+            .or_insert_with(|| common::flat_mesh(c.tess, cell, c.tess.centroids[cell]));
+        // The cell posed at the first exported frame (its pivot there), so that the mesh as
+        // imported already shows frame 1.
+        let (pivot, q1) = c.centred_pose(c.frames[0], b);
         let base = all.positions.len() as u32;
-        all.positions.extend_from_slice(&m.positions);
-        all.normals.extend_from_slice(&m.normals);
+        let place = |v: &[f32; 3]| (q1 * Vec3::from_array(*v) + pivot).to_array();
+        all.positions.extend(m.positions.iter().map(place));
+        all.normals.extend(m.normals.iter().map(|n| (q1 * Vec3::from_array(*n)).to_array()));
         all.uvs.extend_from_slice(&m.uvs);
         all.indices.extend(m.indices.iter().map(|i| i + base));
         let (x, y) = layout.texel(0, b);
         let lookup =
             [(x as f32 + 0.5) / layout.width as f32, (y as f32 + 0.5) / layout.height as f32];
-        let pivot = c.centroid(b).as_vec3();
         let count = m.positions.len();
         uv1.extend(std::iter::repeat_n(lookup, count));
         uv2.extend(std::iter::repeat_n([pivot.x, 0.0], count));

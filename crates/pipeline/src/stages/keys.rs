@@ -23,9 +23,9 @@ pub(crate) const PIPELINE_VERSION: &str = "tessera-pipeline/1";
 /// Bumped when an exporter writes other bytes for the same recording (2: the VAT's
 /// quaternions and rotation alpha as the Labs shader decodes them; 3: VAT engine presets and
 /// Labs' 1024-texel width; 4: USD meshes named after their cells, the attached primvar and
-/// hidden cells' scale; 5: the skinned glTF's shared corners), so that a cached export is
-/// written again.
-pub(crate) const EXPORT_REVISION: u32 = 5;
+/// hidden cells' scale; 5: the skinned glTF's shared corners; 6: the VAT mesh posed as at
+/// frame 1), so that a cached export is written again.
+pub(crate) const EXPORT_REVISION: u32 = 6;
 
 /// The keys of a run.
 pub(crate) struct Keys<'a> {
