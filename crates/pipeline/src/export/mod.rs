@@ -9,7 +9,7 @@
 //! |---|---|---|
 //! | glTF 2.0 binary | [`export_gltf`] | one node per body with its cell mesh, TRS animation, states as `extras` |
 //! | USD text | [`export_usd`] | one `Xform` per body with time-sampled transforms and visibility, a `Mesh` child |
-//! | rigid VAT | [`export_vat`] | position and rotation EXR textures, the rest mesh (GLB), a JSON of bounds (SideFX Labs VAT 3 rigid-body layout) |
+//! | rigid VAT | [`export_vat`] | position and rotation EXR textures, the mesh posed as at the first frame (GLB), a JSON of bounds (SideFX Labs VAT 3 rigid-body layout) |
 //! | mesh sequence | [`export_mesh_sequence`] | one PLY or OBJ per frame of every visible body's posed polyhedron |
 //! | point sequence | [`export_points`] | one Houdini `.geo` per frame with `name, P, orient, pivot, v, w, active` per body |
 //!
