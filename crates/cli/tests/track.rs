@@ -86,3 +86,83 @@ fn bad_input_is_reported() {
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("bad.tracks"), "{}", text(&out));
 }
+
+/// Issue 16, item 1 (in part): a capture delivered as per-frame meshes (the capture's true
+/// surfaces, PLY with faces) and one delivered as clouds without normals both track, each
+/// with a warning only where something had to be made up, and score against the ground truth
+/// like the oriented clouds.
+#[test]
+fn meshes_and_clouds_without_normals_track() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = tessera(
+        d,
+        &["capture", "--frames", "1-3", "--points", "20000", "--out", "cap/frame.####.ply", "-q"],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    // The same scans without their normals.
+    std::fs::create_dir_all(d.join("bare")).unwrap();
+    for f in 1..=3 {
+        let name = format!("frame.{f:04}.ply");
+        let mut cloud = tessera_io::read_point_cloud(&d.join("cap").join(&name)).unwrap();
+        cloud.normals = None;
+        let path = d.join("bare").join(&name);
+        tessera_io::write_ply_cloud(&path, &cloud, tessera_io::PlyFormat::BinaryLittleEndian)
+            .unwrap();
+    }
+    let track = |input: &str, out: &str| {
+        tessera(
+            d,
+            &[
+                "track",
+                input,
+                "--cells",
+                "400",
+                "--patches",
+                "16",
+                "--template-iterations",
+                "10",
+                "--cvt-iterations",
+                "4",
+                "--out",
+                out,
+            ],
+        )
+    };
+    let meshes = track("cap/truth/frame.####.ply", "mesh/run.tracks");
+    assert!(meshes.status.success(), "{}", text(&meshes));
+    let bare = track("bare/frame.####.ply", "bare/run.tracks");
+    assert!(bare.status.success(), "{}", text(&bare));
+    assert!(text(&bare).contains("no normals"), "a warning says so: {}", text(&bare));
+    for tracks in ["mesh/run.tracks", "bare/run.tracks"] {
+        let record = tessera_io::read_tracks(&d.join(tracks)).unwrap();
+        assert_eq!(record.frame_status, vec![0, 1, 1], "{tracks}");
+        let out =
+            tessera(d, &["eval-track", tracks, "--capture", "cap", "--json", "--points", "2000"]);
+        assert!(out.status.success(), "{tracks}: {}", text(&out));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let mean = v["mean_fraction"].as_f64().unwrap();
+        eprintln!("{tracks}: mean error {mean} of the diagonal");
+        assert!(mean > 0.0 && mean < 0.01, "{tracks}: mean error {mean} of the diagonal");
+    }
+    // A scene whose `pattern` names the meshes runs through every stage, and its report
+    // says once that the frames were sampled or oriented.
+    let scene = "[input]\npattern = \"bare/frame.####.ply\"\nframes = \"1-3\"\n[capture]\npoints = 20000\n\
+                 [cvt]\ncells = 200\noptimizer = { iterations = 2 }\n[tracking]\ntemplate_iterations = 3\n\
+                 template = { patches = 8, surface_points = 800 }\nobserve = { surface_points = 800 }\n\
+                 [run]\nextra_time = 0.1\n[outputs]\ndir = \"scene_out\"\nname = \"shot\"\n\
+                 usd = false\nvat = false\nmeshes = \"none\"\npoints = false\n";
+    std::fs::write(d.join("scene.toml"), scene).unwrap();
+    let out = tessera(d, &["run", "scene.toml"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(d.join("scene_out/shot.glb").exists(), "{}", text(&out));
+    let said = text(&out).matches("no normals").count();
+    assert_eq!(said, 1, "the warning once: {}", text(&out));
+
+    // An empty mesh is bad input, with the file named.
+    std::fs::create_dir_all(d.join("empty")).unwrap();
+    std::fs::write(d.join("empty/frame.0001.obj"), "# nothing\n").unwrap();
+    let out = track("empty/frame.####.obj", "empty/run.tracks");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("frame.0001.obj"), "{}", text(&out));
+}

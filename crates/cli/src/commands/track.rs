@@ -22,10 +22,13 @@ use tessera_capture::CaptureFolder;
 use tessera_core::{AnimatedMesh, FrameStamp, PointCloud};
 use tessera_cvt::CvtSettings;
 use tessera_io::{
-    FramePattern, FrameSpec, PlyFormat, TrackRecord, read_point_cloud, read_tessellation,
-    read_tracks, scan_sequence, write_tessellation, write_tracks,
+    FramePattern, FrameSpec, PlyFormat, TrackRecord, read_tessellation, read_tracks, scan_sequence,
+    write_tessellation, write_tracks,
 };
-use tessera_pipeline::run::tessellate_frame;
+use tessera_pipeline::run::{read_oriented_frame, tessellate_frame};
+
+/// Points sampled on each frame delivered as a mesh, as many as the virtual capture's default.
+const MESH_POINTS: usize = 100_000;
 use tessera_track::{
     EvalSettings, FrameReport, FrameStatus, Observations, ObserveSettings, TemplateSettings,
     TrackResult, TrackSettings, TrackingMetrics, build_template, evaluate, observe,
@@ -246,11 +249,17 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         .map(FramePattern::parse)
         .transpose()
         .context("bad --tessellations pattern")?;
+    // Clouds without normals get them estimated, meshes are sampled (with a warning each):
+    // the same reading as a scene's `pattern`.
+    let warned = std::cell::Cell::new(false);
     let read_cloud = |i: usize| -> Result<PointCloud> {
-        let path = &found[i].1;
-        let cloud = read_point_cloud(path)?;
-        if cloud.normals.is_none() && !cloud.is_empty() {
-            return Err(bad_input(format!("{}: the cloud has no normals", path.display())));
+        let (f, path) = &found[i];
+        let seed = args.seed.wrapping_add(*f as u64);
+        let (cloud, note) = read_oriented_frame(path, MESH_POINTS, seed)?;
+        if let Some(note) = note
+            && !warned.replace(true)
+        {
+            crate::errln!("warning: {note} (said once for all frames)");
         }
         Ok(cloud)
     };

@@ -1,12 +1,17 @@
-//! The capture stage: the input (a virtual capture of a source, or a pattern of cloud files)
-//! and each frame's oriented cloud. Clouds are not cached: the CVT stage captures a frame
-//! when it has to tessellate it, and the tracking when it builds the template.
+//! The capture stage: the input (a virtual capture of a source, or a pattern of frame files:
+//! clouds with or without normals, or meshes) and each frame's oriented cloud. Clouds are not
+//! cached: the CVT stage captures a frame when it has to tessellate it, and the tracking when
+//! it builds the template.
 
 use std::cell::OnceCell;
 
+use std::path::Path;
 use tessera_capture::{AnimatedSource, CaptureSettings, SourceSpec, capture_frame, open_source};
-use tessera_core::PointCloud;
+
+use tessera_core::glam::Vec3;
+use tessera_core::{FrameGeometry, PointCloud, Rng, TriMesh};
 use tessera_io::FramePattern;
+use tessera_surface::{NormalSettings, estimate_normals};
 
 use crate::PipelineError;
 use crate::scene::InputSection;
@@ -78,29 +83,127 @@ impl Capture {
     }
 }
 
-/// The oriented cloud of `frame`: captured from a source, or read from the pattern's file.
+/// The oriented cloud of `frame`: captured from a source, or read from the pattern's file
+/// ([`read_oriented_frame`], with its warning when the file was not an oriented cloud).
 ///
 /// # Errors
-/// A failing capture, an unreadable file, or a cloud without normals.
+/// A failing capture, an unreadable file, or a frame that cannot be made an oriented cloud.
 pub(crate) fn frame_cloud(
     input: &Input,
     capture: &CaptureSettings,
     frame: i64,
-) -> Result<PointCloud, PipelineError> {
+) -> Result<(PointCloud, Option<String>), PipelineError> {
     match input {
-        Input::Source(source) => Ok(capture_frame(source.as_ref(), frame, capture)
-            .map_err(|e| PipelineError::Capture { frame, source: e })?
-            .cloud),
+        Input::Source(source) => Ok((
+            capture_frame(source.as_ref(), frame, capture)
+                .map_err(|e| PipelineError::Capture { frame, source: e })?
+                .cloud,
+            None,
+        )),
         Input::Pattern(p) => {
             let path = p.path(frame);
-            let cloud = tessera_io::read_point_cloud(&path)?;
-            if cloud.normals.is_none() {
-                return Err(PipelineError::Options(format!(
-                    "{}: the cloud has no normals (the CVT needs oriented points)",
-                    path.display()
-                )));
-            }
-            Ok(cloud)
+            let seed = capture.seed.wrapping_add(frame as u64);
+            read_oriented_frame(&path, capture.points, seed)
         }
     }
+}
+
+/// Reads one captured frame as a capture stage delivers it and makes it the oriented cloud
+/// the CVT and tracking take, with a warning saying what was done when it was not one:
+///
+/// - a cloud with normals is taken as it is;
+/// - a cloud without normals gets normals estimated and consistently oriented
+///   (tessera-surface's `estimate_normals`);
+/// - a mesh (any file with faces: OBJ, PLY, OFF, glTF) is sampled, `points` points
+///   area-uniform (seeded by `seed`), after welding the vertices split along seams; a closed,
+///   consistently wound mesh gives each sample its triangle's outward normal, an open or
+///   non-manifold one (holes under the feet, scanned edges shared by three triangles) has
+///   normals estimated from the samples, and the reconstruction makes it whole.
+///
+/// # Errors
+/// An unreadable file, an empty mesh or cloud, a mesh without area, or a cloud whose normals
+/// cannot be estimated (too few points, points on a line or a plane): bad input.
+pub fn read_oriented_frame(
+    path: &Path,
+    points: usize,
+    seed: u64,
+) -> Result<(PointCloud, Option<String>), PipelineError> {
+    let bad = |what: String| PipelineError::Options(format!("{}: {what}", path.display()));
+    match tessera_io::read_frame_geometry(path)? {
+        FrameGeometry::Points(cloud) if cloud.normals.is_some() => Ok((cloud, None)),
+        FrameGeometry::Points(cloud) => {
+            if cloud.is_empty() {
+                return Err(bad("the cloud has no points".into()));
+            }
+            let cloud = with_estimated_normals(cloud.positions).map_err(bad)?;
+            let note = format!(
+                "{}: the cloud has no normals; they were estimated and oriented",
+                path.display()
+            );
+            Ok((cloud, Some(note)))
+        }
+        FrameGeometry::Mesh(mesh) => {
+            let (welded, _) = mesh.merge_by_position(1e-6);
+            let (positions, normals) = sample_mesh(&welded, points.max(1), seed)
+                .ok_or_else(|| bad("the mesh has no triangle with an area".into()))?;
+            let topology = welded.topology();
+            let volume = welded.signed_volume();
+            if topology.is_watertight() && volume.is_finite() && volume != 0.0 {
+                let outward = if volume > 0.0 { 1.0 } else { -1.0 };
+                let normals = normals.into_iter().map(|n| n * outward).collect();
+                Ok((PointCloud { positions, normals: Some(normals), colors: None }, None))
+            } else {
+                let cloud = with_estimated_normals(positions).map_err(bad)?;
+                let note = format!(
+                    "{}: the mesh is open or not manifold; {points} points sampled on it, their \
+                     normals estimated, and the surface rebuilt from them",
+                    path.display()
+                );
+                Ok((cloud, Some(note)))
+            }
+        }
+    }
+}
+
+/// The cloud of `positions` with normals estimated and oriented.
+fn with_estimated_normals(positions: Vec<Vec3>) -> Result<PointCloud, String> {
+    let estimated =
+        estimate_normals(&positions, &NormalSettings::default()).map_err(|e| e.to_string())?;
+    Ok(PointCloud { positions, normals: Some(estimated.normals), colors: None })
+}
+
+/// `count` points area-uniform on `mesh` and the unit normal of each one's triangle (by its
+/// winding); `None` when no triangle has an area.
+fn sample_mesh(mesh: &TriMesh, count: usize, seed: u64) -> Option<(Vec<Vec3>, Vec<Vec3>)> {
+    let corner = |t: &[u32; 3], k: usize| mesh.positions.get(t[k] as usize).copied();
+    let mut cdf = Vec::with_capacity(mesh.triangles.len());
+    let mut total = 0.0f64;
+    for t in &mesh.triangles {
+        let area = match (corner(t, 0), corner(t, 1), corner(t, 2)) {
+            (Some(a), Some(b), Some(c)) => 0.5 * f64::from((b - a).cross(c - a).length()),
+            _ => 0.0,
+        };
+        total += if area.is_finite() { area } else { 0.0 };
+        cdf.push(total);
+    }
+    if total <= 0.0 || !total.is_finite() {
+        return None;
+    }
+    let mut rng = Rng::new(seed);
+    let (mut positions, mut normals) = (Vec::with_capacity(count), Vec::with_capacity(count));
+    for _ in 0..count {
+        let u = rng.f64() * total;
+        let i = cdf.partition_point(|&c| c <= u).min(cdf.len() - 1);
+        let t = &mesh.triangles[i];
+        let (Some(a), Some(b), Some(c)) = (corner(t, 0), corner(t, 1), corner(t, 2)) else {
+            continue;
+        };
+        let (mut r1, mut r2) = (rng.f32(), rng.f32());
+        if r1 + r2 > 1.0 {
+            (r1, r2) = (1.0 - r1, 1.0 - r2);
+        }
+        positions.push(a + (b - a) * r1 + (c - a) * r2);
+        normals.push((b - a).cross(c - a).normalize_or_zero());
+    }
+    Some((positions, normals))
 }

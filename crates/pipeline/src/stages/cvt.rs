@@ -109,6 +109,7 @@ fn compute_frames(
     let total = total as u64;
     let mut done = cached as u64;
     let mut capture_seconds = 0.0;
+    let mut noted = false;
     let threads = rayon::current_num_threads().max(1);
     for batch in todo.chunks(threads) {
         let source = run.capture.input()?;
@@ -123,6 +124,13 @@ fn compute_frames(
             run.store(run.keys.frame(f, template_frame), &work.payload)?;
             if let Some(w) = work.warning {
                 run.report.warnings.push(w);
+            }
+            // What reading the frame's file had to make up, said for the first such frame.
+            if let Some(note) = work.note
+                && !noted
+            {
+                noted = true;
+                run.report.warnings.push(format!("{note} (said once for all frames)"));
             }
             done += 1;
             let msg = format!("frame {f}: {} cells", work.cells);
@@ -143,6 +151,8 @@ struct FrameWork {
     cells: usize,
     capture_seconds: f64,
     warning: Option<String>,
+    /// What reading the frame's file made up (normals, samples of a mesh), if anything.
+    note: Option<String>,
 }
 
 /// Captures frame `f`, tessellates it and encodes what tracking needs.
@@ -155,7 +165,7 @@ fn frame_work(
     observe_settings: &ObserveSettings,
 ) -> Result<FrameWork, PipelineError> {
     let t0 = Instant::now();
-    let cloud = frame_cloud(input, capture, f)?;
+    let (cloud, note) = frame_cloud(input, capture, f)?;
     let capture_seconds = t0.elapsed().as_secs_f64();
     let settings = scene.cvt_settings(f, template);
     if template {
@@ -164,7 +174,7 @@ fn frame_work(
         let ply =
             tessera_io::tessellation::tessellation_to_ply(&tess, PlyFormat::BinaryLittleEndian)?;
         let payload = tessera_io::ply::ply_to_bytes(&ply, "template")?;
-        return Ok(FrameWork { payload, cells: tess.len(), capture_seconds, warning: None });
+        return Ok(FrameWork { payload, cells: tess.len(), capture_seconds, warning: None, note });
     }
     let (cells, warning) = match tessellate_frame(&cloud, &settings) {
         Ok(t) => (Some(t), None),
@@ -180,6 +190,7 @@ fn frame_work(
         cells: cells.as_ref().map_or(0, Tessellation::len),
         capture_seconds,
         warning,
+        note,
     })
 }
 

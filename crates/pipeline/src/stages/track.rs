@@ -74,7 +74,8 @@ fn track(
     let scene = run.scene;
     let stamps = run.capture.settings.stamps();
     // The template needs its frame's cloud (its surface points).
-    let cloud = frame_cloud(run.capture.input()?, &run.capture.settings, run.shot.template_frame)?;
+    let (cloud, _) =
+        frame_cloud(run.capture.input()?, &run.capture.settings, run.shot.template_frame)?;
     let template = build_template(template_tess, &cloud, &scene.template_settings())?;
     let settings = scene.track_settings();
     let (mut tracker, corrupt) = resume_or_start(run, &template, &stamps, &settings)?;
