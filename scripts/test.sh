@@ -48,17 +48,25 @@ if [ "$setup" = 1 ]; then
   # Blender as a Python module (PyPI bpy, which needs CPython 3.13) in a virtual environment
   # of its own: a test imports the exports with Blender's own importers.
   if [ ! -x target/clients/bpy/bin/python ] || ! target/clients/bpy/bin/python -c 'import bpy' >/dev/null 2>&1; then
-    py313="$(command -v python3.13 || true)"
-    if [ -z "$py313" ]; then
-      for candidate in "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.13*/bin/python3.13 /usr/local/bin/python3.13; do
-        [ -x "$candidate" ] && py313="$candidate" && break
-      done
-    fi
+    # The first CPython 3.13 that runs (a pyenv shim on PATH may name a version that is not
+    # the selected one, so each candidate is tried).
+    py313=""
+    for candidate in "$(command -v python3.13 || true)" \
+        "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.13*/bin/python3.13 /usr/local/bin/python3.13; do
+      if [ -n "$candidate" ] && [ -x "$candidate" ] \
+          && "$candidate" -c 'import sys; assert sys.version_info[:2] == (3, 13)' >/dev/null 2>&1; then
+        py313="$candidate"
+        break
+      fi
+    done
     if [ -n "$py313" ]; then
       echo "installing bpy 5.2.3 (Blender as a Python module) with $py313"
       rm -rf target/clients/bpy
-      "$py313" -m venv target/clients/bpy
-      target/clients/bpy/bin/python -m pip install --quiet --disable-pip-version-check bpy==5.2.3
+      # A failed install (no network, no wheel for this platform) skips the Blender checks
+      # with their printed reason rather than stopping every other check.
+      { "$py313" -m venv target/clients/bpy \
+          && target/clients/bpy/bin/python -m pip install --quiet --disable-pip-version-check bpy==5.2.3; } \
+        || { echo "bpy could not be installed: the Blender import checks will be skipped"; rm -rf target/clients/bpy; }
     else
       echo "no CPython 3.13 interpreter here: the Blender import test will be skipped"
     fi
