@@ -16,6 +16,26 @@ fn text(out: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
 }
 
+/// `tessera track INPUT` at a small size (400 cells, 16 patches), into `out`.
+fn small_track(dir: &Path, input: &str, out: &str, more: &[&str]) -> Output {
+    let mut args = vec![
+        "track",
+        input,
+        "--cells",
+        "400",
+        "--patches",
+        "16",
+        "--template-iterations",
+        "10",
+        "--cvt-iterations",
+        "4",
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(more);
+    tessera(dir, &args)
+}
+
 #[test]
 fn capture_track_and_evaluate() {
     let dir = tempfile::tempdir().unwrap();
@@ -25,24 +45,7 @@ fn capture_track_and_evaluate() {
         &["capture", "--frames", "1-4", "--points", "20000", "--out", "cap/frame.####.ply", "-q"],
     );
     assert!(out.status.success(), "{}", text(&out));
-    let out = tessera(
-        d,
-        &[
-            "track",
-            "cap/frame.####.ply",
-            "--cells",
-            "400",
-            "--patches",
-            "16",
-            "--template-iterations",
-            "10",
-            "--cvt-iterations",
-            "4",
-            "--out",
-            "run/run.tracks",
-            "-q",
-        ],
-    );
+    let out = small_track(d, "cap/frame.####.ply", "run/run.tracks", &["-q"]);
     assert!(out.status.success(), "{}", text(&out));
     assert!(d.join("run/run.tracks").exists() && d.join("run/run.template.ply").exists());
     let record = tessera_io::read_tracks(&d.join("run/run.tracks")).unwrap();
@@ -110,25 +113,7 @@ fn meshes_and_clouds_without_normals_track() {
         tessera_io::write_ply_cloud(&path, &cloud, tessera_io::PlyFormat::BinaryLittleEndian)
             .unwrap();
     }
-    let track = |input: &str, out: &str| {
-        tessera(
-            d,
-            &[
-                "track",
-                input,
-                "--cells",
-                "400",
-                "--patches",
-                "16",
-                "--template-iterations",
-                "10",
-                "--cvt-iterations",
-                "4",
-                "--out",
-                out,
-            ],
-        )
-    };
+    let track = |input: &str, out: &str| small_track(d, input, out, &[]);
     let meshes = track("cap/truth/frame.####.ply", "mesh/run.tracks");
     assert!(meshes.status.success(), "{}", text(&meshes));
     let bare = track("bare/frame.####.ply", "bare/run.tracks");
