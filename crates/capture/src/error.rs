@@ -123,6 +123,34 @@ pub enum CaptureError {
         #[source]
         cause: Box<tessera_io::IoError>,
     },
+    /// Frames asked for lie outside the times the source is defined at (a capture longer than
+    /// its mesh sequence). Capture only the frames the source holds.
+    #[error(
+        "source `{source_name}` holds frames {first} to {last}, but frames {frames} are asked for; capture only those it holds"
+    )]
+    FramesOutsideSource {
+        /// The source's name.
+        source_name: String,
+        /// The frames outside (the first few), printed for the user.
+        frames: String,
+        /// The first frame the source holds.
+        first: i64,
+        /// The last frame the source holds.
+        last: i64,
+    },
+    /// A file of a fixed-topology mesh sequence cannot be used: unreadable, or its vertices or
+    /// triangles differ from the first file's. Fix or remove that file.
+    #[error("mesh sequence `{sequence}`, frame {frame} ({}): {reason}", file.display())]
+    SequenceFrame {
+        /// The sequence's pattern.
+        sequence: String,
+        /// The file at fault.
+        file: std::path::PathBuf,
+        /// Its frame number.
+        frame: i64,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The thread pool for parallel work could not be built.
     #[error("cannot build a thread pool: {0}")]
     ThreadPool(String),

@@ -3,8 +3,9 @@
 //! score tracking and to drive simulation without it.
 //!
 //! - Sources ([`AnimatedSource`]): the built-in procedural actor ([`ProceduralActor`], a
-//!   runner, a jumper or a still figure, made in code) and skinned glTF clips
-//!   ([`GltfSource`]), named on the command line by a [`SourceSpec`] (`builtin:runner`,
+//!   runner, a jumper or a still figure, made in code), skinned glTF clips
+//!   ([`GltfSource`]) and fixed-topology mesh sequences ([`MeshSequenceSource`],
+//!   `seq/mesh_####.obj`), named on the command line by a [`SourceSpec`] (`builtin:runner`,
 //!   `FILE.glb#clip`) and built by [`open_source`].
 //! - The scanner ([`sample_frame`], [`SurfaceSampler`]): area-uniform oriented points with
 //!   Gaussian noise; frame `F` draws from a stream of `(seed, F)` only.
@@ -47,6 +48,7 @@ pub mod extract;
 pub mod folder;
 pub mod gltf;
 pub mod sampler;
+pub mod sequence;
 pub mod settings;
 pub mod source;
 pub mod spec;
@@ -59,8 +61,9 @@ pub use error::CaptureError;
 pub use folder::{CaptureFolder, CaptureInfo, FolderError};
 pub use gltf::GltfSource;
 pub use sampler::{FrameSample, SurfaceSampler, fixed_hole_centers, sample_frame};
+pub use sequence::MeshSequenceSource;
 pub use settings::CaptureSettings;
-pub use source::{AnimatedSource, rotation_of, surface_point_poses};
+pub use source::{AnimatedSource, check_frames, rotation_of, source_frames, surface_point_poses};
 pub use spec::{SourceSpec, open_source};
 pub use studio::{Capture, FrameCapture, capture, capture_frame, cell_tracks, ground_truth};
 pub use tessera_core::{AnimatedMesh, CellTracks, SurfacePoint};

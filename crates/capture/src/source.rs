@@ -9,7 +9,7 @@ use tessera_core::{RigidPose, TriMesh};
 
 use crate::actor::ProceduralActor;
 use crate::truth::SurfaceLocator;
-use crate::{CaptureError, Motion};
+use crate::{CaptureError, CaptureSettings, Motion};
 
 /// A moving closed surface with a fixed topology, and the motion of the space around it.
 ///
@@ -26,6 +26,13 @@ pub trait AnimatedSource: Send + Sync {
     /// Whether the motion repeats with period [`duration`](AnimatedSource::duration), so that
     /// any time is meaningful. Clips that do not repeat hold their last pose.
     fn is_periodic(&self) -> bool;
+
+    /// The times the source can be posed at, seconds, first and last; `None` (the default):
+    /// any time (periodic motions, and clips that hold their ends). A mesh sequence is only
+    /// defined between its first and last files.
+    fn time_range(&self) -> Option<(f32, f32)> {
+        None
+    }
 
     /// The surface in its rest pose: the fixed triangle list and the rest positions that
     /// [`vertex_transforms`](AnimatedSource::vertex_transforms) act on.
@@ -132,6 +139,45 @@ fn check_time(source: &(impl AnimatedSource + ?Sized), t: f32) -> Result<(), Cap
             reason: "must be finite",
         })
     }
+}
+
+/// The frames of `source`'s [`time_range`](AnimatedSource::time_range) at the capture rate
+/// of `settings`, first and last; `None` for a source defined at any time.
+pub fn source_frames(
+    source: &(impl AnimatedSource + ?Sized),
+    settings: &CaptureSettings,
+) -> Option<(i64, i64)> {
+    let (a, b) = source.time_range()?;
+    let frame = |t: f32| settings.origin_frame as f64 + f64::from(t) * settings.fps;
+    // The times are f32: a frame within a thousandth of one counts as that frame.
+    Some(((frame(a) - 1e-3).ceil() as i64, (frame(b) + 1e-3).floor() as i64))
+}
+
+/// Checks that every frame of `settings` lies where `source` is defined, before anything is
+/// captured.
+///
+/// # Errors
+/// [`CaptureError::FramesOutsideSource`] naming the first few frames outside.
+pub fn check_frames(
+    source: &(impl AnimatedSource + ?Sized),
+    settings: &CaptureSettings,
+) -> Result<(), CaptureError> {
+    let Some((first, last)) = source_frames(source, settings) else { return Ok(()) };
+    let outside: Vec<i64> =
+        settings.frames.iter().copied().filter(|f| *f < first || *f > last).collect();
+    if outside.is_empty() {
+        return Ok(());
+    }
+    let mut frames: Vec<String> = outside.iter().take(5).map(i64::to_string).collect();
+    if outside.len() > 5 {
+        frames.push(format!("... ({} in all)", outside.len()));
+    }
+    Err(CaptureError::FramesOutsideSource {
+        source_name: source.name().to_string(),
+        frames: frames.join(", "),
+        first,
+        last,
+    })
 }
 
 /// The default [`AnimatedSource::point_poses`]: each point follows the closest point of the

@@ -1,5 +1,6 @@
 //! Naming a source: [`SourceSpec`] parses the command-line spelling of a source
-//! (`builtin:runner`, `FILE.glb`, `FILE.glb#clip`, `FILE.glb#2`) and [`open_source`] builds it.
+//! (`builtin:runner`, `FILE.glb`, `FILE.glb#clip`, `FILE.glb#2`, `seq/mesh_####.obj`) and
+//! [`open_source`] builds it.
 //! A module of its own, above both kinds of source, so that `source` (the interface) does not
 //! depend on `gltf` (one implementation of it).
 
@@ -8,6 +9,7 @@ use std::path::PathBuf;
 
 use crate::actor::ProceduralActor;
 use crate::gltf::GltfSource;
+use crate::sequence::MeshSequenceSource;
 use crate::{AnimatedSource, CaptureError, CaptureSettings, Motion};
 
 /// Where a source comes from, as written on a command line.
@@ -23,10 +25,22 @@ pub enum SourceSpec {
         /// The clip, by name or index, as written after `#`.
         clip: Option<String>,
     },
+    /// A fixed-topology mesh sequence: a file pattern with a frame token whose files are
+    /// meshes (`seq/mesh_####.obj`, `.ply`, `.off`, `.glb`, `.gltf`), vertex `i` the same
+    /// surface point in every file.
+    MeshSequence {
+        /// The pattern as written.
+        pattern: String,
+    },
 }
 
+/// Mesh file extensions a sequence's files may have.
+const MESH_EXTENSIONS: [&str; 5] = [".obj", ".ply", ".off", ".glb", ".gltf"];
+
 impl SourceSpec {
-    /// Parses `builtin:NAME`, `FILE.glb`, `FILE.glb#clip` or `FILE.glb#index`.
+    /// Parses `builtin:NAME`, `FILE.glb`, `FILE.glb#clip`, `FILE.glb#index`, or a mesh
+    /// sequence's pattern (a frame token, `####`, `%04d` or `$F4`, in the file name, and a
+    /// mesh extension: `seq/mesh_####.obj`).
     pub fn parse(spec: &str) -> Result<SourceSpec, CaptureError> {
         let spec_trim = spec.trim();
         if spec_trim.is_empty() {
@@ -43,6 +57,13 @@ impl SourceSpec {
                 }
             });
         }
+        if let Ok(p) = tessera_io::FramePattern::parse(spec_trim) {
+            let lower = p.suffix.to_ascii_lowercase();
+            let in_name = !p.suffix.contains(['/', '\\']);
+            if in_name && MESH_EXTENSIONS.iter().any(|e| lower.ends_with(e)) {
+                return Ok(SourceSpec::MeshSequence { pattern: spec_trim.to_string() });
+            }
+        }
         // The clip follows the last '#', unless what follows looks like a path.
         let (file, clip) = match spec_trim.rsplit_once('#') {
             Some((file, clip)) if !clip.contains(['/', '\\']) => (file, Some(clip)),
@@ -52,7 +73,9 @@ impl SourceSpec {
         if !(lower.ends_with(".glb") || lower.ends_with(".gltf")) {
             return Err(CaptureError::BadSourceSpec {
                 spec: spec.to_string(),
-                reason: "expected builtin:NAME, FILE.glb or FILE.gltf (optionally #clip)".into(),
+                reason: "expected builtin:NAME, FILE.glb or FILE.gltf (optionally #clip), or a \
+                         mesh sequence (seq/mesh_####.obj)"
+                    .into(),
             });
         }
         if clip.is_some_and(str::is_empty) {
@@ -71,12 +94,14 @@ impl fmt::Display for SourceSpec {
             SourceSpec::Builtin(m) => write!(f, "builtin:{}", m.name()),
             SourceSpec::Gltf { path, clip: None } => write!(f, "{}", path.display()),
             SourceSpec::Gltf { path, clip: Some(c) } => write!(f, "{}#{c}", path.display()),
+            SourceSpec::MeshSequence { pattern } => f.write_str(pattern),
         }
     }
 }
 
 /// Builds the source a specification names: built-in actors from `settings.actor`, glTF
-/// files read through `tessera-io` (looping as `settings.loop_clips` says).
+/// files read through `tessera-io` (looping as `settings.loop_clips` says), mesh sequences
+/// timed by `settings.fps` and `settings.origin_frame`.
 pub fn open_source(
     spec: &SourceSpec,
     settings: &CaptureSettings,
@@ -87,6 +112,9 @@ pub fn open_source(
         }
         SourceSpec::Gltf { path, clip } => {
             Ok(Box::new(GltfSource::open(path, clip.as_deref(), settings.loop_clips)?))
+        }
+        SourceSpec::MeshSequence { pattern } => {
+            Ok(Box::new(MeshSequenceSource::open(pattern, settings)?))
         }
     }
 }
@@ -111,7 +139,17 @@ mod tests {
             SourceSpec::parse("builtin:dancer"),
             Err(CaptureError::UnknownBuiltin { name, known }) if name == "dancer" && known.contains("runner")
         ));
-        for bad in ["", "  ", "mesh.obj", "x.glb#"] {
+        let s = SourceSpec::parse("seq/mesh_####.obj").unwrap();
+        assert_eq!(s, SourceSpec::MeshSequence { pattern: "seq/mesh_####.obj".into() });
+        assert_eq!(s.to_string(), "seq/mesh_####.obj");
+        assert!(matches!(
+            SourceSpec::parse("seq/m.%04d.PLY").unwrap(),
+            SourceSpec::MeshSequence { .. }
+        ));
+        // A clip after '#' and a '#' in a folder are not frame tokens.
+        assert!(matches!(SourceSpec::parse("walk.glb#run").unwrap(), SourceSpec::Gltf { .. }));
+        assert!(matches!(SourceSpec::parse("take#2/a.glb").unwrap(), SourceSpec::Gltf { .. }));
+        for bad in ["", "  ", "mesh.obj", "x.glb#", "seq/mesh_####.txt"] {
             assert!(
                 matches!(SourceSpec::parse(bad), Err(CaptureError::BadSourceSpec { .. })),
                 "{bad}"

@@ -152,3 +152,44 @@ fn a_headless_render_prints_no_session_warnings() {
     assert!(dir.path().join("f.0001.png").exists());
     assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
 }
+
+#[test]
+fn cvt_rebuilds_open_and_non_manifold_meshes() {
+    // Issue 16, item 1: scanned meshes with holes or edges shared by three triangles are made
+    // whole by reconstruction instead of refused ("the mesh is not manifold").
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tessera = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_tessera")).current_dir(d).args(args).output().unwrap()
+    };
+    let out = tessera(&["capture", "--frames", "1", "--points", "1000", "--out", "c/f.####.ply"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let closed = tessera_io::read_mesh(&d.join("c/truth/f.0001.ply")).unwrap();
+    let volume = closed.signed_volume();
+    // Open: no triangle under the ankles (holes under the feet).
+    let floor = closed.aabb().min.y + 0.04;
+    let mut open = closed.clone();
+    open.triangles.retain(|t| t.iter().any(|&v| open.positions[v as usize].y > floor));
+    assert!(open.triangles.len() < closed.triangles.len());
+    // Not manifold: a fin on one edge, which three triangles then share.
+    let mut fin = closed.clone();
+    let [a, b, _] = fin.triangles[0];
+    let tip = fin.positions[a as usize] + tessera_core::glam::Vec3::new(0.0, 0.0, 0.01);
+    fin.positions.push(tip);
+    fin.triangles.push([a, b, fin.positions.len() as u32 - 1]);
+    for (name, mesh) in [("open.obj", &open), ("fin.ply", &fin)] {
+        tessera_io::write_mesh(&d.join(name), mesh).unwrap();
+        let out = tessera(&["cvt", name, "--cells", "300", "--iterations", "2", "--out", "t.ply"]);
+        let said = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(out.status.success(), "{name}: {said}");
+        assert!(said.contains("open or not manifold"), "{name}: a warning says so: {said}");
+        let cells = tessera_io::read_tessellation(&d.join("t.ply")).unwrap();
+        let rebuilt: f64 = cells.volumes.iter().sum();
+        eprintln!("{name}: {} cells, volume {rebuilt:.5} m3 against {volume:.5}", cells.len());
+        assert!((rebuilt / volume - 1.0).abs() < 0.05, "{name}: {rebuilt} against {volume}");
+    }
+}

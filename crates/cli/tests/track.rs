@@ -150,4 +150,146 @@ fn meshes_and_clouds_without_normals_track() {
     let out = track("empty/frame.####.obj", "empty/run.tracks");
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("frame.0001.obj"), "{}", text(&out));
+    // One triangle, and points on a line: they bound no volume, and the message says so.
+    std::fs::create_dir_all(d.join("flat")).unwrap();
+    std::fs::write(d.join("flat/frame.0001.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let line: String = (0..500).map(|i| format!("v {} 0 0\n", f64::from(i) * 0.01)).collect();
+    std::fs::write(d.join("flat/frame.0002.obj"), line).unwrap();
+    for (frame, shape) in [("1", "a plane"), ("2", "a line")] {
+        let out = small_track(d, "flat/frame.####.obj", "flat/run.tracks", &["--frames", frame]);
+        assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+        assert!(text(&out).contains(shape) && text(&out).contains("no volume"), "{}", text(&out));
+    }
+}
+
+/// The mean error (a fraction of the diagonal) that `eval-track TRACKS MORE --json` prints.
+fn eval_mean(dir: &Path, tracks: &str, more: &[&str]) -> f64 {
+    let mut args = vec!["eval-track", tracks, "--json", "--points", "2000"];
+    args.extend_from_slice(more);
+    let out = tessera(dir, &args);
+    assert!(out.status.success(), "{tracks} {more:?}: {}", text(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["mean_fraction"].as_f64().unwrap()
+}
+
+#[test]
+fn a_fixed_topology_mesh_sequence_is_a_source_with_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = tessera(
+        d,
+        &["capture", "--frames", "1-3", "--points", "20000", "--out", "cap/frame.####.ply", "-q"],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    // The capture's true surfaces are a fixed-topology sequence (vertex i the same point of
+    // the body in every frame), as public captured mesh sequences come.
+    let seq = "cap/truth/frame.####.ply";
+
+    // Captured as a source: every frame of the sequence without --frames, its truth the files.
+    let out = tessera(
+        d,
+        &["capture", "--source", seq, "--points", "20000", "--out", "studio/frame.####.ply"],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("captured 3 frames (1..3)"), "{}", text(&out));
+    for f in 1..=3 {
+        let name = format!("frame.{f:04}.ply");
+        let original = tessera_io::read_mesh(&d.join("cap/truth").join(&name)).unwrap();
+        let truth = tessera_io::read_mesh(&d.join("studio/truth").join(&name)).unwrap();
+        let counts = |m: &tessera_core::TriMesh| (m.positions.len(), m.triangles.len());
+        assert_eq!(counts(&truth), counts(&original), "frame {f}");
+        assert!(truth.triangles == original.triangles, "frame {f}: the same triangles");
+        assert!(truth.positions == original.positions, "frame {f}: the same positions");
+    }
+    let out = small_track(d, "studio/frame.####.ply", "studio/run.tracks", &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let studio = eval_mean(d, "studio/run.tracks", &[]);
+    assert!(studio > 0.0 && studio < 0.01, "mean error {studio} of the diagonal");
+
+    // Tracked directly, the meshes are scored against themselves: no capture.json is needed,
+    // and the figures are those of the capture folder's truth (the same surfaces).
+    let out = small_track(d, seq, "direct/run.tracks", &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let own = eval_mean(d, "direct/run.tracks", &[]);
+    let folder = eval_mean(d, "direct/run.tracks", &["--capture", "cap"]);
+    let given = eval_mean(d, "direct/run.tracks", &["--truth", seq]);
+    eprintln!("mean error: studio {studio}, own truth {own}, folder {folder}, --truth {given}");
+    assert!(own > 0.0 && own < 0.01, "mean error {own}");
+    assert!((own - folder).abs() <= 1e-6 * folder.max(1e-9) + 1e-12, "{own} vs {folder}");
+    assert_eq!(own, given);
+
+    // A scene takes the sequence as its source.
+    let scene = format!(
+        "[input]\nsource = \"{seq}\"\nframes = \"FRAMES\"\n[capture]\npoints = 20000\n\
+         [cvt]\ncells = 200\noptimizer = {{ iterations = 2 }}\n[tracking]\ntemplate_iterations = 3\n\
+         template = {{ patches = 8, surface_points = 800 }}\nobserve = {{ surface_points = 800 }}\n\
+         [run]\nextra_time = 0.1\n[outputs]\ndir = \"scene_out\"\nname = \"shot\"\n\
+         usd = false\nvat = false\nmeshes = \"none\"\npoints = false\n"
+    );
+    std::fs::write(d.join("scene.toml"), scene.replace("FRAMES", "1-3")).unwrap();
+    let out = tessera(d, &["run", "scene.toml", "-q"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(d.join("scene_out/shot.glb").exists(), "{}", text(&out));
+
+    // Bad input, each with exit code 2 and a message naming what is wrong.
+    std::fs::write(d.join("long.toml"), scene.replace("FRAMES", "1-5")).unwrap();
+    let out = tessera(d, &["run", "long.toml", "-q"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("holds frames 1 to 3"), "{}", text(&out));
+    let out = tessera(
+        d,
+        &["capture", "--source", seq, "--frames", "2-6", "--out", "long/frame.####.ply"],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("4, 5, 6"), "{}", text(&out));
+    assert!(!d.join("long/frame.0002.ply").exists(), "nothing captured");
+    // A frame with another vertex count: the file and the counts are named.
+    std::fs::create_dir_all(d.join("bad")).unwrap();
+    for f in [1, 3] {
+        let name = format!("frame.{f:04}.ply");
+        std::fs::copy(d.join("cap/truth").join(&name), d.join("bad").join(&name)).unwrap();
+    }
+    let mut other = tessera_io::read_mesh(&d.join("cap/truth/frame.0002.ply")).unwrap();
+    other.positions.push(other.positions[0]);
+    tessera_io::write_ply_mesh(
+        &d.join("bad/frame.0002.ply"),
+        &other,
+        tessera_io::PlyFormat::BinaryLittleEndian,
+    )
+    .unwrap();
+    let out = tessera(
+        d,
+        &["capture", "--source", "bad/frame.####.ply", "--out", "badcap/frame.####.ply", "-q"],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("frame.0002.ply") && text(&out).contains("vertices"),
+        "{}",
+        text(&out)
+    );
+    let out = tessera(
+        d,
+        &["eval-track", "direct/run.tracks", "--truth", "bad/frame.####.ply", "--points", "500"],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("frame.0002.ply"), "{}", text(&out));
+    // Frames of different actors (the third a smaller body): refused, nothing written.
+    std::fs::create_dir_all(d.join("mixed")).unwrap();
+    for f in 1..=3 {
+        let name = format!("frame.{f:04}.ply");
+        let mut mesh = tessera_io::read_mesh(&d.join("cap/truth").join(&name)).unwrap();
+        if f == 3 {
+            mesh.positions.iter_mut().for_each(|p| *p *= 0.7);
+        }
+        tessera_io::write_ply_mesh(
+            &d.join("mixed").join(&name),
+            &mesh,
+            tessera_io::PlyFormat::BinaryLittleEndian,
+        )
+        .unwrap();
+    }
+    let out = small_track(d, "mixed/frame.####.ply", "mixed/run.tracks", &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("frame 3") && text(&out).contains("actor"), "{}", text(&out));
+    assert!(!d.join("mixed/run.tracks").exists());
 }

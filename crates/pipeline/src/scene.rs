@@ -11,8 +11,9 @@
 //!
 //! ```toml
 //! [input]                      # what was captured (required)
-//! source = "builtin:runner"    # or a glTF clip "walk.glb#run"; or `pattern` below
-//! # pattern = "capture/frame.####.ply"   # per-frame oriented clouds instead of a source
+//! source = "builtin:runner"    # or a glTF clip "walk.glb#run", or a fixed-topology mesh
+//!                              # sequence "seq/mesh_####.obj"; or `pattern` below
+//! # pattern = "capture/frame.####.ply"   # per-frame clouds or meshes instead of a source
 //! frames = "1-126"
 //! fps = 50.0                   # frames per second of the capture
 //! origin_frame = 1             # the frame at time 0
@@ -110,7 +111,8 @@ pub struct Scene {
 #[serde(default, deny_unknown_fields)]
 pub struct InputSection {
     /// An animated source to capture: `builtin:runner`, `builtin:jumper`, `builtin:rest`,
-    /// `FILE.glb`, `FILE.glb#clip` (default none). Exactly one of `source` and `pattern`.
+    /// `FILE.glb`, `FILE.glb#clip`, or a fixed-topology mesh sequence `seq/mesh_####.obj`
+    /// (default none). Exactly one of `source` and `pattern`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
     /// Per-frame oriented point clouds, a pattern with a frame token: `dir/frame.####.ply`

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use tessera_capture::folder::{relative_to, truth_beside};
 use tessera_capture::{
     ActorSettings, CaptureFolder, CaptureInfo, CaptureSettings, SourceSpec, capture_frame,
-    open_source,
+    check_frames, open_source, source_frames,
 };
 use tessera_io::{FramePattern, FrameSpec, PlyFormat, write_ply_cloud, write_ply_mesh};
 
@@ -23,13 +23,15 @@ use crate::progress::Progress;
 /// Arguments of `tessera capture`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// What to capture: builtin:runner, builtin:jumper, builtin:rest, FILE.glb, FILE.glb#clip
-    /// or FILE.glb#index.
+    /// What to capture: builtin:runner, builtin:jumper, builtin:rest, FILE.glb, FILE.glb#clip,
+    /// FILE.glb#index, or a fixed-topology mesh sequence (seq/mesh_####.obj: one mesh per
+    /// frame, the same vertices and triangles in every file, its file numbers the frames).
     #[arg(long, default_value = "builtin:runner")]
     pub source: String,
-    /// Frames to capture: 1-126, 1-240x2, 1,5,9.
-    #[arg(long, default_value = "1-126")]
-    pub frames: String,
+    /// Frames to capture: 1-126, 1-240x2, 1,5,9 (default: 1-126, or every frame of a mesh
+    /// sequence).
+    #[arg(long)]
+    pub frames: Option<String>,
     /// Output pattern for the point clouds, with a frame token (####, %04d or $F4); the
     /// ground truth goes to a `truth` folder beside them.
     #[arg(long, default_value = "out/capture/frame.####.ply")]
@@ -139,10 +141,11 @@ pub fn print_summary(s: &Summary) {
     crate::outln!("  metadata:      {}", s.metadata.display());
 }
 
-/// The settings the arguments describe (frames sorted, each once).
+/// The settings the arguments describe (frames sorted, each once; without `--frames`,
+/// 1-126).
 pub fn settings_of(args: &Args) -> Result<CaptureSettings> {
-    let mut frames = FrameSpec::parse(&args.frames)
-        .with_context(|| format!("bad --frames `{}`", args.frames))?;
+    let spec = args.frames.as_deref().unwrap_or("1-126");
+    let mut frames = FrameSpec::parse(spec).with_context(|| format!("bad --frames `{spec}`"))?;
     frames.sort_unstable();
     frames.dedup();
     let defaults = CaptureSettings::default();
@@ -191,10 +194,16 @@ pub fn capture(ctx: &Context, args: &Args) -> Result<Summary> {
         })?;
         Some(FramePattern::parse(&t).with_context(|| format!("bad truth pattern `{t}`"))?)
     };
-    let settings = settings_of(args)?;
+    let mut settings = settings_of(args)?;
     let spec = SourceSpec::parse(&args.source).context("bad --source")?;
     // The source's errors name it (and the file) already.
     let source = open_source(&spec, &settings)?;
+    if args.frames.is_none()
+        && let Some((first, last)) = source_frames(source.as_ref(), &settings)
+    {
+        settings.frames = (first..=last).collect();
+    }
+    check_frames(source.as_ref(), &settings)?;
     let format = if args.ascii { PlyFormat::Ascii } else { PlyFormat::BinaryLittleEndian };
 
     let dir = Path::new(&args.out).parent().map(Path::to_path_buf).unwrap_or_default();

@@ -1,8 +1,9 @@
 //! `tessera cvt INPUT`: decomposes a shape's volume into convex cells (clipped centroidal
 //! Voronoi tessellation) and writes them as a tessellation PLY.
 //!
-//! INPUT is a closed mesh (.obj, .off, .ply with faces, .glb/.gltf; vertices split along UV
-//! seams are welded), an oriented point cloud (.ply without faces: its surface is
+//! INPUT is a mesh (.obj, .off, .ply with faces, .glb/.gltf; vertices split along UV seams
+//! are welded; an open or non-manifold one is sampled and rebuilt by reconstruction, with a
+//! warning), an oriented point cloud (.ply without faces: its surface is
 //! reconstructed by screened Poisson first), `builtin:runner` (or another built-in actor), or
 //! a frame pattern (`dir/frame.####.ply`) with `--frames`. Several frames need an output
 //! pattern; each frame is independent, so frame ranges can be split across machines, and
@@ -21,13 +22,20 @@ use tessera_cvt::{
 };
 use tessera_io::{FramePattern, FrameSpec, PlyFormat, read_frame_geometry, write_tessellation};
 
+use tessera_pipeline::run::{is_closed_solid, open_mesh_cloud};
+
 use super::{Context, bad_input};
+
+/// Points sampled on an open or non-manifold mesh for its reconstruction (the virtual
+/// capture's default density).
+const OPEN_MESH_POINTS: usize = 100_000;
 use crate::progress::Progress;
 
 /// Arguments of `tessera cvt`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A closed mesh, an oriented point cloud (.ply without faces), builtin:runner, or a frame
+    /// A mesh (open or non-manifold ones are rebuilt), a point cloud (.ply without faces; normals
+    /// estimated when it has none), builtin:runner, or a frame
     /// pattern (dir/frame.####.ply) used with --frames.
     pub input: String,
     /// Number of cells.
@@ -166,7 +174,30 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
                 if !path.exists() {
                     return Err(bad_input(format!("{}: no such file", path.display())));
                 }
-                (path.display().to_string(), read_frame_geometry(&path)?)
+                let geometry = match read_frame_geometry(&path)? {
+                    // An open or non-manifold mesh is made whole by reconstruction.
+                    FrameGeometry::Mesh(mesh) => {
+                        let (welded, _) = mesh.merge_by_position(args.weld);
+                        if welded.triangles.is_empty() || is_closed_solid(&welded) {
+                            FrameGeometry::Mesh(mesh)
+                        } else {
+                            let seed = args.seed.wrapping_add(frame as u64);
+                            let cloud = open_mesh_cloud(&welded, OPEN_MESH_POINTS, seed)
+                                .map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
+                            if !ctx.quiet {
+                                crate::errln!(
+                                    "warning: {}: the mesh is open or not manifold; \
+                                     {OPEN_MESH_POINTS} points sampled on it, their normals \
+                                     estimated, and the surface rebuilt from them",
+                                    path.display()
+                                );
+                            }
+                            FrameGeometry::Points(cloud)
+                        }
+                    }
+                    other => other,
+                };
+                (path.display().to_string(), geometry)
             }
         };
         let frame_cells = tessellate_surface(

@@ -10,7 +10,9 @@
 //! one (`tessera capture` writes it), otherwise from `--fps`.
 //!
 //! `tessera eval-track run.tracks` scores a track file against the ground truth that
-//! `tessera capture` writes beside the clouds (`truth/frame.####.ply`).
+//! `tessera capture` writes beside the clouds (`truth/frame.####.ply`), or against a
+//! fixed-topology mesh sequence (`--truth 'seq/mesh_####.obj'`; by default the tracked files
+//! themselves when they were one), whose vertex i is the same surface point in every frame.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -18,7 +20,9 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use serde_json::{Value, json};
 use tessera_bench::track::TrackBenchSettings;
-use tessera_capture::CaptureFolder;
+use tessera_capture::{
+    CaptureFolder, CaptureSettings, MeshSequenceSource, SourceSpec, check_frames, ground_truth,
+};
 use tessera_core::{AnimatedMesh, FrameStamp, PointCloud};
 use tessera_cvt::CvtSettings;
 use tessera_io::{
@@ -29,6 +33,11 @@ use tessera_pipeline::run::{read_oriented_frame, tessellate_frame};
 
 /// Points sampled on each frame delivered as a mesh, as many as the virtual capture's default.
 const MESH_POINTS: usize = 100_000;
+
+/// A frame whose rebuilt volume is more than this many times the template frame's, or less
+/// than its inverse, is not the same actor (a body keeps its volume within a few percent as
+/// it moves; reconstructions that fill a gap between limbs add a tenth or two).
+const SAME_ACTOR_VOLUME_RATIO: f64 = 1.5;
 use tessera_track::{
     EvalSettings, FrameReport, FrameStatus, Observations, ObserveSettings, TemplateSettings,
     TrackResult, TrackSettings, TrackingMetrics, build_template, evaluate, observe,
@@ -99,6 +108,12 @@ pub struct EvalArgs {
     /// names).
     #[arg(long)]
     pub capture: Option<PathBuf>,
+    /// The ground truth as a fixed-topology mesh sequence (seq/mesh_####.obj: vertex i the
+    /// same surface point in every file), instead of a capture folder's truth. Default: the
+    /// tracked meshes themselves when they were such a sequence and no capture.json lies
+    /// beside them.
+    #[arg(long, conflicts_with = "capture")]
+    pub truth: Option<String>,
     /// Surface points compared per frame.
     #[arg(long, default_value_t = EvalSettings::default().points)]
     pub points: usize,
@@ -273,6 +288,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
     )
     .with_context(|| format!("tessellating the template frame {}", found[template_index].0))?;
     let template = build_template(&template_cells, &template_cloud, &template_settings)?;
+    let template_volume: f64 = template_cells.volumes.iter().sum();
     let template_seconds = started.elapsed().as_secs_f64();
 
     let progress = Progress::new(ctx, "track", stamps.len() as u64, "frames");
@@ -303,6 +319,21 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
             }
         };
         cvt_seconds.push(t0.elapsed().as_secs_f64());
+        if let Some(cells) = &cells {
+            let volume: f64 = cells.volumes.iter().sum();
+            let ratio = volume / template_volume;
+            if !(1.0 / SAME_ACTOR_VOLUME_RATIO..=SAME_ACTOR_VOLUME_RATIO).contains(&ratio) {
+                return Err(bad_input(format!(
+                    "frame {frame} ({}) does not show the template frame's actor: its volume is \
+                     {:.1} L against {:.1} L at frame {} ({ratio:.2} times); a take shows one \
+                     actor throughout",
+                    found[i].1.display(),
+                    volume * 1e3,
+                    template_volume * 1e3,
+                    found[template_index].0,
+                )));
+            }
+        }
         Ok(observe(cells.as_ref(), &cloud, frame, &observe_settings)?)
     };
     let mut fitted = |report: &FrameReport| {
@@ -395,6 +426,26 @@ fn read_truth(dir: &Path, frames: &[FrameStamp]) -> Result<AnimatedMesh> {
     Ok(folder.truth(frames)?)
 }
 
+/// The ground truth of `frames` from a fixed-topology mesh sequence: its files at those
+/// frames (their numbers the frames'), checked to share one topology.
+fn sequence_truth(pattern: &str, frames: &[FrameStamp], fps: f64) -> Result<AnimatedMesh> {
+    let Some(first) = frames.first() else {
+        return Err(bad_input("the track file has no frame"));
+    };
+    // The frame at time 0, from the first tracked frame's number and time.
+    let origin_frame = (first.number as f64 - first.time * fps).round() as i64;
+    let settings = CaptureSettings {
+        frames: frames.iter().map(|s| s.number).collect(),
+        fps,
+        origin_frame,
+        ..Default::default()
+    };
+    let source = MeshSequenceSource::open(pattern, &settings)
+        .with_context(|| format!("reading the ground truth {pattern}"))?;
+    check_frames(&source, &settings)?;
+    ground_truth(&source, &settings).with_context(|| format!("reading the ground truth {pattern}"))
+}
+
 /// Prints the figures of an evaluation.
 fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
     let pct = |x: f64| 100.0 * m.fraction(x);
@@ -467,10 +518,23 @@ pub fn eval(ctx: &Context, args: EvalArgs) -> Result<()> {
     // The ground truth: a capture folder's (given, or named by the file), else the one a
     // shot's track file records (its source and capture settings).
     let dir = args.capture.clone().or_else(|| info["capture_dir"].as_str().map(PathBuf::from));
-    let truth = match dir {
-        Some(dir) => read_truth(&dir, &record.tracks.stamps)?,
-        None => tessera_pipeline::run::recorded_truth(&record)?.ok_or_else(|| {
-            bad_input("the track file names no capture folder and no source: give --capture")
+    // Tracked meshes of one topology are their own ground truth when no capture folder
+    // describes them.
+    let tracked_sequence = info["capture"].as_str().filter(|c| {
+        matches!(SourceSpec::parse(c), Ok(SourceSpec::MeshSequence { .. }))
+            && args.capture.is_none()
+            && dir.as_ref().is_none_or(|d| !CaptureFolder::info_path(d).is_file())
+    });
+    let truth = match (&args.truth, tracked_sequence, dir) {
+        (Some(pattern), _, _) => sequence_truth(pattern, &record.tracks.stamps, record.tracks.fps)?,
+        (None, Some(pattern), _) => {
+            sequence_truth(pattern, &record.tracks.stamps, record.tracks.fps)?
+        }
+        (None, None, Some(dir)) => read_truth(&dir, &record.tracks.stamps)?,
+        (None, None, None) => tessera_pipeline::run::recorded_truth(&record)?.ok_or_else(|| {
+            bad_input(
+                "the track file names no capture folder and no source: give --capture or --truth",
+            )
         })?,
     };
     let reference = match args.reference_frame {

@@ -6,7 +6,9 @@
 use std::cell::OnceCell;
 
 use std::path::Path;
-use tessera_capture::{AnimatedSource, CaptureSettings, SourceSpec, capture_frame, open_source};
+use tessera_capture::{
+    AnimatedSource, CaptureSettings, SourceSpec, capture_frame, check_frames, open_source,
+};
 
 use tessera_core::glam::Vec3;
 use tessera_core::{FrameGeometry, PointCloud, Rng, TriMesh};
@@ -72,10 +74,12 @@ impl Capture {
             InputKind::Source(s) => {
                 let spec = SourceSpec::parse(s)
                     .map_err(|e| PipelineError::Capture { frame: 0, source: e })?;
-                Input::Source(
-                    open_source(&spec, &self.settings)
-                        .map_err(|e| PipelineError::Capture { frame: 0, source: e })?,
-                )
+                let source = open_source(&spec, &self.settings)
+                    .map_err(|e| PipelineError::Capture { frame: 0, source: e })?;
+                // A mesh sequence holds only its own frames: say so before any is captured.
+                check_frames(source.as_ref(), &self.settings)
+                    .map_err(|e| PipelineError::Capture { frame: 0, source: e })?;
+                Input::Source(source)
             }
             InputKind::Pattern(p) => Input::Pattern(p.clone()),
         };
@@ -144,16 +148,14 @@ pub fn read_oriented_frame(
         }
         FrameGeometry::Mesh(mesh) => {
             let (welded, _) = mesh.merge_by_position(1e-6);
-            let (positions, normals) = sample_mesh(&welded, points.max(1), seed)
-                .ok_or_else(|| bad("the mesh has no triangle with an area".into()))?;
-            let topology = welded.topology();
-            let volume = welded.signed_volume();
-            if topology.is_watertight() && volume.is_finite() && volume != 0.0 {
-                let outward = if volume > 0.0 { 1.0 } else { -1.0 };
+            if is_closed_solid(&welded) {
+                let (positions, normals) = sample_mesh(&welded, points.max(1), seed)
+                    .ok_or_else(|| bad("the mesh has no triangle with an area".into()))?;
+                let outward = if welded.signed_volume() > 0.0 { 1.0 } else { -1.0 };
                 let normals = normals.into_iter().map(|n| n * outward).collect();
                 Ok((PointCloud { positions, normals: Some(normals), colors: None }, None))
             } else {
-                let cloud = with_estimated_normals(positions).map_err(bad)?;
+                let cloud = open_mesh_cloud(&welded, points, seed).map_err(bad)?;
                 let note = format!(
                     "{}: the mesh is open or not manifold; {points} points sampled on it, their \
                      normals estimated, and the surface rebuilt from them",
@@ -163,6 +165,28 @@ pub fn read_oriented_frame(
             }
         }
     }
+}
+
+/// Whether a (welded) mesh bounds a solid the CVT can clip to as it is: watertight (closed,
+/// every edge between two triangles) with a non-zero volume.
+pub fn is_closed_solid(mesh: &TriMesh) -> bool {
+    let volume = mesh.signed_volume();
+    mesh.topology().is_watertight() && volume.is_finite() && volume != 0.0
+}
+
+/// An open or non-manifold mesh (holes under the feet, scanned edges shared by three
+/// triangles, parts that do not join) as an oriented cloud the surface reconstruction makes
+/// whole: `points` points area-uniform on it (seeded by `seed`), their normals estimated and
+/// consistently oriented rather than taken from the triangles' windings, which such meshes
+/// seldom agree on.
+///
+/// # Errors
+/// A mesh without area, or samples whose normals cannot be estimated (on a line or a plane),
+/// as a message.
+pub fn open_mesh_cloud(mesh: &TriMesh, points: usize, seed: u64) -> Result<PointCloud, String> {
+    let (positions, _) = sample_mesh(mesh, points.max(1), seed)
+        .ok_or_else(|| "the mesh has no triangle with an area".to_string())?;
+    with_estimated_normals(positions)
 }
 
 /// The cloud of `positions` with normals estimated and oriented.

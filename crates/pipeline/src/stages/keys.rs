@@ -5,8 +5,9 @@
 //! Library settings are hashed by their Debug text too, so that a changed default in a stage
 //! crate invalidates its results.
 
-use tessera_capture::CaptureSettings;
+use tessera_capture::{CaptureSettings, SourceSpec};
 use tessera_cvt::CloudShapeSettings;
+use tessera_io::FramePattern;
 use tessera_track::ObserveSettings;
 
 use super::Entry;
@@ -32,7 +33,8 @@ pub(crate) struct Keys<'a> {
     scene: &'a Scene,
     /// The input without its frame list (see [`Keys::capture`]).
     base: StableHasher,
-    /// The frame pattern of a `pattern` input (its files' sizes and times enter the keys).
+    /// The frame pattern of a `pattern` input or a mesh-sequence source (its files' sizes and
+    /// times enter the keys).
     pattern: Option<tessera_io::FramePattern>,
     observe: ObserveSettings,
     /// The template frame's tessellation.
@@ -56,9 +58,13 @@ impl<'a> Keys<'a> {
         shot: &Shot,
         capture: &Capture,
     ) -> Result<Keys<'a>, PipelineError> {
+        // A mesh sequence's files are read as a pattern's are: their sizes and times count.
         let pattern = match &capture.kind {
             InputKind::Pattern(p) => Some(p.clone()),
-            InputKind::Source(_) => None,
+            InputKind::Source(s) => match SourceSpec::parse(s) {
+                Ok(SourceSpec::MeshSequence { pattern }) => FramePattern::parse(&pattern).ok(),
+                _ => None,
+            },
         };
         let mut keys = Keys {
             scene,
