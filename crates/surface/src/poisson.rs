@@ -16,7 +16,9 @@
 //! trilinear; `chi = 1` on the grid border. The linear system is solved by conjugate
 //! gradients preconditioned with a multigrid V-cycle (see `solver.rs`). The surface is the
 //! level of `chi` at the mean of `chi` over the points, extracted by marching tetrahedra, so
-//! it is closed, outward-oriented and 2-manifold. Nothing is trimmed.
+//! it is closed, outward-oriented and 2-manifold. Nothing is trimmed, but stray points are
+//! left out before the solve and small stray pieces of surface after it
+//! ([`crate::outliers`]).
 //!
 //! The area of each point is estimated from the local sampling density (points and occupied
 //! cubes in the 3x3x3 block of cubes two voxels wide around it), so unevenly sampled clouds
@@ -30,6 +32,7 @@ use tessera_core::{Aabb, PointCloud, TriMesh};
 
 use crate::knn::estimate_spacing;
 use crate::normals::{MAX_POINTS, NormalSettings, estimate_normals, symmetric_eigen};
+use crate::outliers::{OutlierSettings, small_pieces, stray_points};
 use crate::solver::{Level, Multigrid, Screening, corner_offsets, min_planes, solve, trilinear};
 use crate::{Grid, SurfaceError, marching_tetrahedra};
 
@@ -77,6 +80,9 @@ pub struct PoissonSettings {
     pub max_grid_nodes: usize,
     /// Settings of the normal estimation, used only when the cloud has no normals.
     pub normals: NormalSettings,
+    /// Stray points left out before, and stray pieces of surface after, the reconstruction
+    /// (see [`crate::outliers`]).
+    pub outliers: OutlierSettings,
 }
 
 impl Default for PoissonSettings {
@@ -89,6 +95,7 @@ impl Default for PoissonSettings {
             max_iterations: 50,
             max_grid_nodes: 1 << 25,
             normals: NormalSettings::default(),
+            outliers: OutlierSettings::default(),
         }
     }
 }
@@ -118,13 +125,19 @@ pub struct ReconstructionStats {
     pub solve_seconds: f64,
     /// Seconds spent extracting the surface.
     pub extract_seconds: f64,
+    /// Points left out as strays (see [`crate::outliers`]).
+    pub stray_points: usize,
+    /// Small pieces of surface left out of the mesh.
+    pub dropped_pieces: usize,
 }
 
 /// The result of [`reconstruct`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reconstruction {
     /// The closed, outward-oriented surface: a 2-manifold, indexed (neighbouring triangles
-    /// share their vertices), with no two vertices at one position. Do not weld it (merge
+    /// share their vertices), with no two vertices at one position, without the small stray
+    /// pieces that [`OutlierSettings::min_piece_area`] leaves out (the indicator still has
+    /// them). Do not weld it (merge
     /// vertices by position): where the surface passes within a small fraction of a voxel of
     /// a grid node, marching tetrahedra puts several vertices that close together (1e-4 of a
     /// voxel, 0.7 um for 7 mm voxels), and merging them can join two sheets along an edge.
@@ -133,7 +146,8 @@ pub struct Reconstruction {
     pub indicator: Grid,
     /// The level of `indicator` that is the surface: below it is inside.
     pub iso_value: f32,
-    /// The normals that were estimated, in the cloud's order, when the cloud had none.
+    /// The normals that were estimated, in the cloud's order, when the cloud had none (zero
+    /// for the points left out as strays).
     pub estimated_normals: Option<Vec<Vec3>>,
     /// What the caller should know (estimated or flipped normals, skipped points...).
     pub warnings: Vec<String>,
@@ -156,7 +170,9 @@ const MIN_POINTS: usize = 10;
 
 /// Reconstructs a closed surface from a point cloud by screened Poisson reconstruction.
 /// Clouds without normals get normals estimated ([`estimate_normals`]) and a warning; normals
-/// that point inward are flipped, with a warning.
+/// that point inward are flipped, with a warning. Stray points far from every other are left
+/// out first, and small stray pieces of surface after (both with a warning; see
+/// [`crate::outliers`] and [`PoissonSettings::outliers`]).
 ///
 /// ```
 /// use tessera_surface::{reconstruct, PoissonSettings, shapes};
@@ -179,6 +195,74 @@ pub fn reconstruct(
     settings: &PoissonSettings,
 ) -> Result<Reconstruction, SurfaceError> {
     check_settings(settings)?;
+    let positions = &cloud.positions;
+    let n = positions.len();
+    let filter = settings.outliers.min_neighbours > 0
+        && (MIN_POINTS..=MAX_POINTS).contains(&n)
+        && positions.iter().all(|p| p.is_finite());
+    let stray = if filter {
+        let (spacing, _) = estimate_spacing(positions, &Aabb::from_points(positions));
+        stray_points(positions, spacing, &settings.outliers)
+    } else {
+        vec![false; n]
+    };
+    let removed = stray.iter().filter(|&&s| s).count();
+    let mut rec = if removed == 0 {
+        reconstruct_all(cloud, settings)?
+    } else {
+        let kept: Vec<usize> = (0..n).filter(|&i| !stray[i]).collect();
+        if kept.len() < MIN_POINTS {
+            return Err(SurfaceError::TooFewPoints {
+                found: kept.len(),
+                needed: MIN_POINTS,
+                reason: format!(
+                    ": the other {removed} lie far from each other, with no surface between them"
+                ),
+            });
+        }
+        let pick = |v: &[Vec3]| kept.iter().map(|&i| v[i]).collect::<Vec<Vec3>>();
+        let filtered = PointCloud {
+            positions: pick(positions),
+            normals: cloud.normals.as_deref().map(pick),
+            colors: None,
+        };
+        let mut rec = reconstruct_all(&filtered, settings)?;
+        if let Some(estimated) = rec.estimated_normals.take() {
+            let mut all = vec![Vec3::ZERO; n];
+            for (&i, v) in kept.iter().zip(estimated) {
+                all[i] = v;
+            }
+            rec.estimated_normals = Some(all);
+        }
+        rec.warnings.insert(
+            0,
+            format!(
+                "{removed} of {n} points ({:.2}%) lie far from every other and were left out as \
+                 strays",
+                100.0 * removed as f64 / n as f64
+            ),
+        );
+        rec.stats.stray_points = removed;
+        rec
+    };
+    let (mesh, pieces, fraction) = small_pieces(&rec.mesh, settings.outliers.min_piece_area);
+    if pieces > 0 {
+        rec.mesh = mesh;
+        rec.stats.dropped_pieces = pieces;
+        rec.warnings.push(format!(
+            "{pieces} small pieces of surface ({:.3}% of its area), bubbles around clusters of \
+             stray points, were left out",
+            100.0 * fraction
+        ));
+    }
+    Ok(rec)
+}
+
+/// [`reconstruct`] of every point of `cloud`.
+fn reconstruct_all(
+    cloud: &PointCloud,
+    settings: &PoissonSettings,
+) -> Result<Reconstruction, SurfaceError> {
     let positions = &cloud.positions;
     let n = positions.len();
     if n == 0 {
@@ -390,6 +474,7 @@ pub fn reconstruct(
 }
 
 fn check_settings(s: &PoissonSettings) -> Result<(), SurfaceError> {
+    s.outliers.validate()?;
     let bad =
         |name, value: String, reason| Err(SurfaceError::InvalidSetting { name, value, reason });
     match s.grid {

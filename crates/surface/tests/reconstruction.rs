@@ -202,3 +202,63 @@ fn default_tolerance_gives_the_converged_surface() {
     // Measured: 0.0009 voxels at most.
     assert!(d.max < 0.01 * h, "{d:?}");
 }
+
+#[test]
+fn stray_points_and_their_clusters_leave_no_trace() {
+    // A scan as real stages deliver it: 2% of the points stray in the room around the body
+    // (random normals), and one tight cluster of them (a reflection) in the air.
+    let radius = 0.3;
+    let clean = shapes::sphere_cloud(radius, 20_000, NOISE, 11);
+    let mut cloud = clean.clone();
+    let mut rng = tessera_core::Rng::new(12);
+    let normals = cloud.normals.as_mut().unwrap();
+    let mut strays = Vec::new();
+    for _ in 0..400 {
+        strays.push(rng.in_box(glam_d(-1.0), glam_d(1.0)).as_vec3());
+    }
+    for _ in 0..60 {
+        strays.push(Vec3::new(0.7, 0.2, 0.0) + rng.unit_vec3() * 0.01);
+    }
+    for p in strays {
+        cloud.positions.push(p);
+        normals.push(rng.unit_vec3());
+    }
+    let reference = reconstruct(&clean, &PoissonSettings::default()).unwrap();
+    let rec = reconstruct(&cloud, &PoissonSettings::default()).unwrap();
+    let topo = rec.mesh.topology();
+    assert!(topo.is_watertight(), "{topo:?}");
+    assert_eq!(topo.components, 1, "{:?}", rec.warnings);
+    assert!(rec.stats.stray_points > 300, "{:?}", rec.stats);
+    assert!(rec.warnings.iter().any(|w| w.contains("strays")), "{:?}", rec.warnings);
+    let exact = 4.0 / 3.0 * PI * f64::from(radius).powi(3);
+    let (with, without) =
+        (rec.mesh.signed_volume() / exact - 1.0, reference.mesh.signed_volume() / exact - 1.0);
+    eprintln!(
+        "strays left out {}, pieces dropped {}, volume error {with:.4} (clean {without:.4}), voxel {:.4} (clean {:.4})",
+        rec.stats.stray_points,
+        rec.stats.dropped_pieces,
+        rec.stats.voxel_size,
+        reference.stats.voxel_size
+    );
+    assert!(with.abs() < 0.02, "{with}");
+    // The voxel follows the spacing of the surface's points, not the room's (1% of strays
+    // kept in made it 16% coarser on the runner); the estimate's own steps are a few percent.
+    assert!((rec.stats.voxel_size / reference.stats.voxel_size - 1.0).abs() < 0.06);
+    let truth = shapes::sphere_surface_points(radius, 2000, 13);
+    let d = DistanceSummary::of(&point_mesh_distances(&truth, &rec.mesh));
+    assert!(d.max < 0.01, "{d:?}");
+    // Keeping everything (the settings say so) brings the bubbles back.
+    let kept = reconstruct(
+        &cloud,
+        &PoissonSettings {
+            outliers: tessera_surface::OutlierSettings::keep_all(),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(kept.mesh.topology().components > 1);
+}
+
+fn glam_d(v: f64) -> tessera_surface::glam::DVec3 {
+    tessera_surface::glam::DVec3::splat(v)
+}
