@@ -117,6 +117,12 @@ fn with_hole(cloud: &PointCloud, center: Vec3, radius: f32) -> PointCloud {
 fn holes_outliers_and_an_empty_frame_are_survived() {
     let meshes = bending_meshes();
     let mut seq = capture(&meshes, 400, 6000);
+    // The same motion captured clean, for comparison.
+    let clean = {
+        let template = template_of(&seq, 16);
+        let result = run(&template, &seq, &observations(&seq), &TrackSettings::default());
+        score(&template, &seq, &result)
+    };
     // Frame index 4: 20% of the points removed in one region (around the joint).
     let c = &seq.clouds[4];
     let center = meshes[4].positions[meshes[4].positions.len() / 2];
@@ -139,6 +145,10 @@ fn holes_outliers_and_an_empty_frame_are_survived() {
             normals.push(rng.unit_vec3());
         }
     }
+    // Each frame's cells rebuilt from its scan as it now is, holes and outliers included.
+    for (i, cloud) in seq.clouds.iter().enumerate() {
+        seq.tessellations[i] = tessellate_cloud(cloud, 400, i);
+    }
     // Frame index 7: nothing observed.
     seq.clouds[7] = PointCloud { positions: vec![], normals: Some(vec![]), colors: None };
     seq.tessellations[7] = Tessellation::default();
@@ -154,7 +164,23 @@ fn holes_outliers_and_an_empty_frame_are_survived() {
     let result = tracker.finish();
     assert_eq!(result.skipped(), vec![7]);
     let m = score(&template, &seq, &result);
-    assert_bounds("holes, outliers, an empty frame", &m);
+    assert_accuracy("holes, outliers, an empty frame", &m);
+    // No drift from the damage: over the last frames (the tube bent most) the error stays
+    // near the clean capture's. (The drift ratio itself, over windows of three frames of a
+    // twelve-frame take, follows the bend more than any drift: the clean capture's is 1.3.)
+    eprintln!(
+        "last frames: {:.2} mm against {:.2} mm clean (drift ratios {:.2} and {:.2})",
+        m.late_mean * 1e3,
+        clean.late_mean * 1e3,
+        m.drift_ratio,
+        clean.drift_ratio
+    );
+    assert!(
+        m.late_mean <= 1.5 * clean.late_mean,
+        "the last frames are off by {:.2} mm, {:.2} mm in the clean capture",
+        m.late_mean * 1e3,
+        clean.late_mean * 1e3
+    );
     // The empty frame's poses lie between its neighbours'.
     let k = template.patch_count();
     for p in (0..k).step_by(3) {

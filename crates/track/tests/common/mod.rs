@@ -5,7 +5,7 @@
 use tessera_capture::{CaptureSettings, sample_frame};
 use tessera_core::glam::{Quat, Vec3};
 use tessera_core::{AnimatedMesh, FrameStamp, PointCloud, Tessellation, TriMesh};
-use tessera_cvt::{CvtSettings, Shape, ShapeSettings, tessellate};
+use tessera_cvt::{CloudShapeSettings, CvtSettings, Shape, tessellate};
 use tessera_track::{
     EvalSettings, Observations, ObserveSettings, Template, TemplateSettings, TrackResult,
     TrackSettings, TrackingMetrics, build_template, evaluate, observe, track,
@@ -79,8 +79,10 @@ pub struct Sequence {
     pub clouds: Vec<PointCloud>,
 }
 
-/// Captures `meshes` (one per frame, 50 fps): each frame tessellated on its own (`cells`
-/// cells, its own seed) and scanned with `points` points and 1 mm noise.
+/// Captures `meshes` (one per frame, 50 fps) as a user's capture goes through tessera: each
+/// frame scanned with `points` points and 1 mm noise, its surface rebuilt from that scan
+/// (screened Poisson) and tessellated on its own (`cells` cells, its own seed). The true
+/// meshes only score the result.
 pub fn capture(meshes: &[TriMesh], cells: usize, points: usize) -> Sequence {
     let fps = 50.0;
     let stamps: Vec<FrameStamp> = (0..meshes.len())
@@ -90,12 +92,9 @@ pub fn capture(meshes: &[TriMesh], cells: usize, points: usize) -> Sequence {
     let mut tessellations = Vec::new();
     let mut clouds = Vec::new();
     for (i, mesh) in meshes.iter().enumerate() {
-        let shape = Shape::from_mesh(mesh, &ShapeSettings::default()).unwrap();
-        let mut cvt = CvtSettings { cells, seed: 100 + i as u64, ..Default::default() };
-        // The template frame is optimised longer, as the pipeline does.
-        cvt.optimizer.iterations = if i == 0 { 20 } else { 6 };
-        tessellations.push(tessellate(&shape, &cvt).unwrap().tessellation);
-        clouds.push(sample_frame(mesh, i as i64 + 1, &scan, None).unwrap().cloud);
+        let cloud = sample_frame(mesh, i as i64 + 1, &scan, None).unwrap().cloud;
+        tessellations.push(tessellate_cloud(&cloud, cells, i));
+        clouds.push(cloud);
     }
     let truth = AnimatedMesh {
         triangles: meshes[0].triangles.clone(),
@@ -103,6 +102,16 @@ pub fn capture(meshes: &[TriMesh], cells: usize, points: usize) -> Sequence {
         frames: meshes.iter().map(|m| m.positions.clone()).collect(),
     };
     Sequence { stamps, truth, tessellations, clouds }
+}
+
+/// The tessellation of frame index `i` rebuilt from its scan `cloud` (screened Poisson, then
+/// the clipped CVT with `cells` cells and the frame's own seed; the template frame, index 0,
+/// optimised longer, as the pipeline does).
+pub fn tessellate_cloud(cloud: &PointCloud, cells: usize, i: usize) -> Tessellation {
+    let (shape, _) = Shape::from_cloud(cloud, &CloudShapeSettings::default()).unwrap();
+    let mut cvt = CvtSettings { cells, seed: 100 + i as u64, ..Default::default() };
+    cvt.optimizer.iterations = if i == 0 { 20 } else { 6 };
+    tessellate(&shape, &cvt).unwrap().tessellation
 }
 
 pub fn template_of(seq: &Sequence, patches: usize) -> Template {
@@ -159,6 +168,12 @@ pub fn score(template: &Template, seq: &Sequence, result: &TrackResult) -> Track
 
 /// The error bounds: mean <= 1% and RMS <= 1.5% of the diagonal, no drift.
 pub fn assert_bounds(what: &str, m: &TrackingMetrics) {
+    assert_accuracy(what, m);
+    assert!(m.drift_ratio <= 1.5, "{what}: drift ratio {:.2}", m.drift_ratio);
+}
+
+/// Mean <= 1% and RMS <= 1.5% of the diagonal (printing every figure).
+pub fn assert_accuracy(what: &str, m: &TrackingMetrics) {
     let (mean, rms) = (m.fraction(m.mean), m.fraction(m.rms));
     eprintln!(
         "{what}: mean {:.2} mm ({:.3}%), rms {:.2} mm ({:.3}%), max {:.2} mm, drift {:.2}, stretch p95 {:.2} mm",
@@ -176,5 +191,4 @@ pub fn assert_bounds(what: &str, m: &TrackingMetrics) {
     );
     assert!(mean <= 0.01, "{what}: mean error {:.3}% of the diagonal", 100.0 * mean);
     assert!(rms <= 0.015, "{what}: RMS error {:.3}% of the diagonal", 100.0 * rms);
-    assert!(m.drift_ratio <= 1.5, "{what}: drift ratio {:.2}", m.drift_ratio);
 }
