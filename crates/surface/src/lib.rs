@@ -51,5 +51,5 @@ pub use error::SurfaceError;
 pub use grid::Grid;
 pub use iso::{marching_cubes, marching_tetrahedra};
 pub use normals::{EstimatedNormals, NormalSettings, estimate_normals};
-pub use outliers::OutlierSettings;
+pub use outliers::{Clutter, OutlierSettings, clutter};
 pub use poisson::{GridSize, PoissonSettings, Reconstruction, ReconstructionStats, reconstruct};

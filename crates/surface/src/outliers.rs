@@ -17,12 +17,19 @@
 //! pieces they make are dropped after the reconstruction by [`small_pieces`], which keeps
 //! every connected piece of surface holding at least [`OutlierSettings::min_piece_area`] of
 //! the whole area.
+//!
+//! A studio also scans the floor the actor stands on. [`floor_points`] finds it: the densest
+//! thin horizontal layer (+Y up) just above the lowest point, when it reaches well past what
+//! stands on it; its points are left out, so the reconstruction closes the feet a centimetre
+//! or so above it instead of gluing the actor to a slab. [`clutter`] finds both, and is what
+//! [`crate::reconstruct`] and the capture stages call.
 
 use glam::Vec3;
 use rayon::prelude::*;
-use tessera_core::{Aabb, TriMesh};
+use tessera_core::{Aabb, PointCloud, TriMesh};
 
 use crate::SurfaceError;
+use crate::knn::estimate_spacing;
 
 /// How [`crate::reconstruct`] leaves out stray points and stray pieces.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,18 +45,32 @@ pub struct OutlierSettings {
     /// a speck inside the body). Default 0.002 (on an adult actor, about 30 cm², a patch
     /// 5.5 cm square); 0 keeps every piece.
     pub min_piece_area: f64,
+    /// Thickness of the floor layer left out, metres: the points within it of a floor found
+    /// under the subject (see [`floor_points`]), and every point below. Default 0.015; 0
+    /// keeps the floor.
+    pub floor_tolerance: f32,
 }
 
 impl Default for OutlierSettings {
     fn default() -> Self {
-        OutlierSettings { min_neighbours: 4, block_spacings: 4.0, min_piece_area: 0.002 }
+        OutlierSettings {
+            min_neighbours: 4,
+            block_spacings: 4.0,
+            min_piece_area: 0.002,
+            floor_tolerance: 0.015,
+        }
     }
 }
 
 impl OutlierSettings {
     /// Keeps every point and every piece.
     pub fn keep_all() -> Self {
-        OutlierSettings { min_neighbours: 0, block_spacings: 4.0, min_piece_area: 0.0 }
+        OutlierSettings {
+            min_neighbours: 0,
+            block_spacings: 4.0,
+            min_piece_area: 0.0,
+            floor_tolerance: 0.0,
+        }
     }
 
     pub(crate) fn validate(&self) -> Result<(), SurfaceError> {
@@ -67,8 +88,154 @@ impl OutlierSettings {
                 reason: "must be a fraction of the area, at least 0 and below 1",
             });
         }
+        if !(self.floor_tolerance.is_finite() && self.floor_tolerance >= 0.0) {
+            return Err(SurfaceError::InvalidSetting {
+                name: "outliers.floor_tolerance",
+                value: self.floor_tolerance.to_string(),
+                reason: "must be a thickness of at least 0 metres",
+            });
+        }
         Ok(())
     }
+}
+
+/// What a scan holds besides its subject, found by [`clutter`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clutter {
+    /// For every point, whether it is left out.
+    pub removed: Vec<bool>,
+    /// How many of them are strays.
+    pub strays: usize,
+    /// The floor found under the subject: its height, metres, and how many points lay on it
+    /// (or under it).
+    pub floor: Option<(f32, usize)>,
+}
+
+impl Clutter {
+    /// How many points are left out in all.
+    pub fn count(&self) -> usize {
+        self.removed.iter().filter(|&&r| r).count()
+    }
+
+    /// `cloud` without the points left out.
+    pub fn apply(&self, cloud: &PointCloud) -> PointCloud {
+        let kept: Vec<usize> = (0..cloud.len()).filter(|&i| !self.removed[i]).collect();
+        let pick = |v: &[Vec3]| kept.iter().map(|&i| v[i]).collect::<Vec<Vec3>>();
+        PointCloud {
+            positions: pick(&cloud.positions),
+            normals: cloud.normals.as_deref().map(pick),
+            colors: cloud.colors.as_ref().map(|c| kept.iter().map(|&i| c[i]).collect()),
+        }
+    }
+
+    /// What was left out, in words (nothing when nothing was).
+    pub fn warnings(&self) -> Vec<String> {
+        let n = self.removed.len().max(1) as f64;
+        let mut out = Vec::new();
+        if self.strays > 0 {
+            out.push(format!(
+                "{} of {} points ({:.2}%) lie far from every other and were left out as strays",
+                self.strays,
+                self.removed.len(),
+                100.0 * self.strays as f64 / n
+            ));
+        }
+        if let Some((height, points)) = self.floor {
+            out.push(format!(
+                "a floor at y = {height:.3} m was found under the subject; its {points} points \
+                 ({:.1}%) were left out",
+                100.0 * points as f64 / n
+            ));
+        }
+        out
+    }
+}
+
+/// The strays ([`stray_points`]) and the floor ([`floor_points`]) of a scan, as `settings`
+/// say; nothing when the cloud has fewer than 100 points or a point that is not finite.
+pub fn clutter(positions: &[Vec3], settings: &OutlierSettings) -> Clutter {
+    let n = positions.len();
+    let mut out = Clutter { removed: vec![false; n], strays: 0, floor: None };
+    if n < 100 || positions.iter().any(|p| !p.is_finite()) {
+        return out;
+    }
+    if settings.min_neighbours > 0 {
+        let (spacing, _) = estimate_spacing(positions, &Aabb::from_points(positions));
+        out.removed = stray_points(positions, spacing, settings);
+        out.strays = out.count();
+    }
+    if settings.floor_tolerance > 0.0 {
+        let kept: Vec<usize> = (0..n).filter(|&i| !out.removed[i]).collect();
+        let rest: Vec<Vec3> = kept.iter().map(|&i| positions[i]).collect();
+        if let Some((on_floor, height)) = floor_points(&rest, settings.floor_tolerance) {
+            let mut count = 0;
+            for (k, &i) in kept.iter().enumerate() {
+                if on_floor[k] {
+                    out.removed[i] = true;
+                    count += 1;
+                }
+            }
+            out.floor = Some((height, count));
+        }
+    }
+    out
+}
+
+/// How far above the lowest point a floor is looked for, metres.
+const FLOOR_SEARCH: f32 = 0.1;
+
+/// How many times the horizontal area of what stands on it a floor's points must cover.
+const FLOOR_SPREAD: f64 = 3.0;
+
+/// Which points lie on a floor under the subject (`true`), and the floor's height: the
+/// densest thin horizontal layer within [`FLOOR_SEARCH`] of the lowest point, when its points
+/// spread over at least [`FLOOR_SPREAD`] times the horizontal area of everything above it (a
+/// floor reaches past the body; the soles of the feet do not). `None` when there is no such
+/// layer. The up axis is +Y (tessera's frame).
+pub fn floor_points(positions: &[Vec3], tolerance: f32) -> Option<(Vec<bool>, f32)> {
+    let n = positions.len();
+    if n < 100 || tolerance.is_nan() || tolerance <= 0.0 {
+        return None;
+    }
+    let lowest = positions.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+    // Layers a tolerance thick over the search range; the densest is the floor candidate.
+    let bins = ((FLOOR_SEARCH / tolerance).ceil() as usize).max(1);
+    let mut counts = vec![0usize; bins];
+    for p in positions {
+        let b = ((p.y - lowest) / tolerance).floor();
+        if b >= 0.0 && (b as usize) < bins {
+            counts[b as usize] += 1;
+        }
+    }
+    let (best, _) = counts.iter().enumerate().max_by_key(|&(b, &c)| (c, std::cmp::Reverse(b)))?;
+    // The layer's height: the median of the points in the best bin and its two neighbours.
+    let (from, to) = (
+        lowest + (best.saturating_sub(1)) as f32 * tolerance,
+        lowest + (best + 2) as f32 * tolerance,
+    );
+    let mut ys: Vec<f32> =
+        positions.iter().map(|p| p.y).filter(|y| (from..to).contains(y)).collect();
+    if ys.len() < n / 200 {
+        return None;
+    }
+    let mid = ys.len() / 2;
+    ys.select_nth_unstable_by(mid, f32::total_cmp);
+    let height = ys[mid];
+    let on_floor: Vec<bool> = positions.iter().map(|p| p.y < height + tolerance).collect();
+    let spread = |keep: &dyn Fn(usize) -> bool| {
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for (i, p) in positions.iter().enumerate() {
+            if keep(i) {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        let size = (hi - lo).max(Vec3::ZERO);
+        f64::from(size.x) * f64::from(size.z)
+    };
+    let floor_area = spread(&|i| on_floor[i]);
+    let above = spread(&|i| positions[i].y > height + FLOOR_SEARCH);
+    (floor_area > FLOOR_SPREAD * above.max(1e-6)).then_some((on_floor, height))
 }
 
 /// Which points are strays (`true`), by the density test of the module docs, with buckets

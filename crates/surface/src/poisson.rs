@@ -32,7 +32,7 @@ use tessera_core::{Aabb, PointCloud, TriMesh};
 
 use crate::knn::estimate_spacing;
 use crate::normals::{MAX_POINTS, NormalSettings, estimate_normals, symmetric_eigen};
-use crate::outliers::{OutlierSettings, small_pieces, stray_points};
+use crate::outliers::{Clutter, OutlierSettings, clutter, small_pieces};
 use crate::solver::{Level, Multigrid, Screening, corner_offsets, min_planes, solve, trilinear};
 use crate::{Grid, SurfaceError, marching_tetrahedra};
 
@@ -127,6 +127,8 @@ pub struct ReconstructionStats {
     pub extract_seconds: f64,
     /// Points left out as strays (see [`crate::outliers`]).
     pub stray_points: usize,
+    /// Points left out as the floor under the subject.
+    pub floor_points: usize,
     /// Small pieces of surface left out of the mesh.
     pub dropped_pieces: usize,
 }
@@ -170,9 +172,9 @@ const MIN_POINTS: usize = 10;
 
 /// Reconstructs a closed surface from a point cloud by screened Poisson reconstruction.
 /// Clouds without normals get normals estimated ([`estimate_normals`]) and a warning; normals
-/// that point inward are flipped, with a warning. Stray points far from every other are left
-/// out first, and small stray pieces of surface after (both with a warning; see
-/// [`crate::outliers`] and [`PoissonSettings::outliers`]).
+/// that point inward are flipped, with a warning. Stray points far from every other and the
+/// floor under the subject are left out first, and small stray pieces of surface after (each
+/// with a warning; see [`crate::outliers`] and [`PoissonSettings::outliers`]).
 ///
 /// ```
 /// use tessera_surface::{reconstruct, PoissonSettings, shapes};
@@ -197,52 +199,38 @@ pub fn reconstruct(
     check_settings(settings)?;
     let positions = &cloud.positions;
     let n = positions.len();
-    let filter = settings.outliers.min_neighbours > 0
-        && (MIN_POINTS..=MAX_POINTS).contains(&n)
-        && positions.iter().all(|p| p.is_finite());
-    let stray = if filter {
-        let (spacing, _) = estimate_spacing(positions, &Aabb::from_points(positions));
-        stray_points(positions, spacing, &settings.outliers)
+    let found = if n <= MAX_POINTS {
+        clutter(positions, &settings.outliers)
     } else {
-        vec![false; n]
+        Clutter { removed: vec![false; n], strays: 0, floor: None }
     };
-    let removed = stray.iter().filter(|&&s| s).count();
+    let removed = found.count();
     let mut rec = if removed == 0 {
         reconstruct_all(cloud, settings)?
     } else {
-        let kept: Vec<usize> = (0..n).filter(|&i| !stray[i]).collect();
-        if kept.len() < MIN_POINTS {
+        if n - removed < MIN_POINTS {
             return Err(SurfaceError::TooFewPoints {
-                found: kept.len(),
+                found: n - removed,
                 needed: MIN_POINTS,
                 reason: format!(
-                    ": the other {removed} lie far from each other, with no surface between them"
+                    ": the other {removed} are strays far from each other or lie on a floor"
                 ),
             });
         }
-        let pick = |v: &[Vec3]| kept.iter().map(|&i| v[i]).collect::<Vec<Vec3>>();
-        let filtered = PointCloud {
-            positions: pick(positions),
-            normals: cloud.normals.as_deref().map(pick),
-            colors: None,
-        };
-        let mut rec = reconstruct_all(&filtered, settings)?;
+        let mut rec = reconstruct_all(&found.apply(cloud), settings)?;
         if let Some(estimated) = rec.estimated_normals.take() {
             let mut all = vec![Vec3::ZERO; n];
-            for (&i, v) in kept.iter().zip(estimated) {
+            let kept = (0..n).filter(|&i| !found.removed[i]);
+            for (i, v) in kept.zip(estimated) {
                 all[i] = v;
             }
             rec.estimated_normals = Some(all);
         }
-        rec.warnings.insert(
-            0,
-            format!(
-                "{removed} of {n} points ({:.2}%) lie far from every other and were left out as \
-                 strays",
-                100.0 * removed as f64 / n as f64
-            ),
-        );
-        rec.stats.stray_points = removed;
+        for (k, w) in found.warnings().into_iter().enumerate() {
+            rec.warnings.insert(k, w);
+        }
+        rec.stats.stray_points = found.strays;
+        rec.stats.floor_points = found.floor.map_or(0, |f| f.1);
         rec
     };
     let (mesh, pieces, fraction) = small_pieces(&rec.mesh, settings.outliers.min_piece_area);

@@ -262,3 +262,52 @@ fn stray_points_and_their_clusters_leave_no_trace() {
 fn glam_d(v: f64) -> tessera_surface::glam::DVec3 {
     tessera_surface::glam::DVec3::splat(v)
 }
+
+#[test]
+fn a_floor_under_the_subject_is_left_out_and_the_soles_are_not_a_floor() {
+    // A ball resting on a scanned floor: a disc of 1 m around it, as densely sampled.
+    let radius = 0.3;
+    let mut cloud = shapes::sphere_cloud(radius, 20_000, NOISE, 21);
+    cloud.positions.iter_mut().for_each(|p| p.y += radius);
+    let mut rng = tessera_core::Rng::new(22);
+    let normals = cloud.normals.as_mut().unwrap();
+    let area_ratio = 1.0 / (4.0 * radius * radius); // disc of 1 m over the sphere's area
+    let floor = (20_000.0 * area_ratio) as usize;
+    let mut added = 0;
+    while added < floor {
+        let (x, z) = (rng.f32() * 2.0 - 1.0, rng.f32() * 2.0 - 1.0);
+        if x * x + z * z > 1.0 || x * x + z * z < 0.01 {
+            continue;
+        }
+        cloud.positions.push(Vec3::new(x, rng.normal() as f32 * NOISE, z));
+        normals.push(Vec3::Y);
+        added += 1;
+    }
+    let found = tessera_surface::clutter(&cloud.positions, &Default::default());
+    let (height, points) = found.floor.expect("a floor is found");
+    eprintln!("floor at {height:.4} m, {points} points of {floor}, strays {}", found.strays);
+    assert!(height.abs() < 0.005, "{height}");
+    // Besides the floor, only the ball's cap within the floor's tolerance (1.5 cm: 2.5% of
+    // its area).
+    assert!(points >= floor && points < floor + 800, "{points} of {floor}");
+    let rec = reconstruct(&cloud, &PoissonSettings::default()).unwrap();
+    let topo = rec.mesh.topology();
+    assert!(topo.is_watertight() && topo.components == 1, "{topo:?}");
+    let exact = 4.0 / 3.0 * PI * f64::from(radius).powi(3);
+    let error = rec.mesh.signed_volume() / exact - 1.0;
+    assert!(error.abs() < 0.02, "volume off by {error}");
+    assert!(rec.warnings.iter().any(|w| w.contains("floor")), "{:?}", rec.warnings);
+
+    // The built-in runner's own scan has no floor: its soles are not one.
+    let actor = tessera_capture::ProceduralActor::new(
+        tessera_capture::Motion::Run,
+        &tessera_capture::ActorSettings::default(),
+    )
+    .unwrap();
+    let settings = tessera_capture::CaptureSettings { points: 50_000, ..Default::default() };
+    for frame in [1, 20, 40] {
+        let scan = tessera_capture::capture_frame(&actor, frame, &settings).unwrap().cloud;
+        let found = tessera_surface::clutter(&scan.positions, &Default::default());
+        assert_eq!((found.floor, found.strays), (None, 0), "frame {frame}");
+    }
+}

@@ -13,7 +13,7 @@ use tessera_capture::{
 use tessera_core::glam::Vec3;
 use tessera_core::{FrameGeometry, PointCloud, Rng, TriMesh};
 use tessera_io::FramePattern;
-use tessera_surface::{NormalSettings, estimate_normals};
+use tessera_surface::{NormalSettings, OutlierSettings, clutter, estimate_normals};
 
 use crate::PipelineError;
 use crate::scene::InputSection;
@@ -98,12 +98,12 @@ pub(crate) fn frame_cloud(
     frame: i64,
 ) -> Result<(PointCloud, Option<String>), PipelineError> {
     match input {
-        Input::Source(source) => Ok((
-            capture_frame(source.as_ref(), frame, capture)
+        Input::Source(source) => {
+            let cloud = capture_frame(source.as_ref(), frame, capture)
                 .map_err(|e| PipelineError::Capture { frame, source: e })?
-                .cloud,
-            None,
-        )),
+                .cloud;
+            Ok(without_clutter(cloud, &format!("frame {frame}")))
+        }
         Input::Pattern(p) => {
             let path = p.path(frame);
             let seed = capture.seed.wrapping_add(frame as u64);
@@ -113,7 +113,8 @@ pub(crate) fn frame_cloud(
 }
 
 /// Reads one captured frame as a capture stage delivers it and makes it the oriented cloud
-/// the CVT and tracking take, with a warning saying what was done when it was not one:
+/// the CVT and tracking take, without stray points or a floor ([`without_clutter`]), with a
+/// warning saying what was done when it was not one:
 ///
 /// - a cloud with normals is taken as it is;
 /// - a cloud without normals gets normals estimated and consistently oriented
@@ -128,6 +129,34 @@ pub(crate) fn frame_cloud(
 /// An unreadable file, an empty mesh or cloud, a mesh without area, or a cloud whose normals
 /// cannot be estimated (too few points, points on a line or a plane): bad input.
 pub fn read_oriented_frame(
+    path: &Path,
+    points: usize,
+    seed: u64,
+) -> Result<(PointCloud, Option<String>), PipelineError> {
+    let (cloud, note) = read_frame_as_cloud(path, points, seed)?;
+    let (cloud, clutter) = without_clutter(cloud, &path.display().to_string());
+    let note = match (note, clutter) {
+        (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+        (a, b) => a.or(b),
+    };
+    Ok((cloud, note))
+}
+
+/// `cloud` without what a scan holds besides its subject (stray points, the floor under it:
+/// tessera-surface's [`clutter`]), and a note saying what was left out of `what`, if anything.
+/// The reconstruction would leave them out too; the tracking's surface observations must not
+/// see them either.
+pub fn without_clutter(cloud: PointCloud, what: &str) -> (PointCloud, Option<String>) {
+    let found = clutter(&cloud.positions, &OutlierSettings::default());
+    if found.count() == 0 {
+        return (cloud, None);
+    }
+    let note = format!("{what}: {}", found.warnings().join("; "));
+    (found.apply(&cloud), Some(note))
+}
+
+/// [`read_oriented_frame`] before the clutter is left out.
+fn read_frame_as_cloud(
     path: &Path,
     points: usize,
     seed: u64,
