@@ -8,7 +8,10 @@
 //!   `seq/mesh_####.obj`), named on the command line by a [`SourceSpec`] (`builtin:runner`,
 //!   `FILE.glb#clip`) and built by [`open_source`].
 //! - The scanner ([`sample_frame`], [`SurfaceSampler`]): area-uniform oriented points with
-//!   Gaussian noise; frame `F` draws from a stream of `(seed, F)` only.
+//!   Gaussian noise; frame `F` draws from a stream of `(seed, F)` only. Or the multi-view
+//!   studio ([`scan_multiview`], `studio.kind = "multiview"`): points where a ring of cameras
+//!   sees the body, noisy along the rays, with estimated normals, the floor and clusters of
+//!   strays.
 //! - The studio ([`capture_frame`], [`capture`]) ties them together under [`CaptureSettings`].
 //! - Ground truth: the posed surfaces ([`ground_truth`], an [`AnimatedMesh`]), surface points
 //!   followed over time ([`attach_points`], [`follow_points`], [`SurfaceLocator`]) and rigid
@@ -47,6 +50,8 @@ pub mod error;
 pub mod extract;
 pub mod folder;
 pub mod gltf;
+pub mod multiview;
+mod raycast;
 pub mod sampler;
 pub mod sequence;
 pub mod settings;
@@ -60,6 +65,7 @@ pub use actor::{ActorSettings, ProceduralActor, SkinWeights};
 pub use error::CaptureError;
 pub use folder::{CaptureFolder, CaptureInfo, FolderError};
 pub use gltf::GltfSource;
+pub use multiview::{StudioKind, StudioSettings, scan_multiview};
 pub use sampler::{FrameSample, SurfaceSampler, fixed_hole_centers, sample_frame};
 pub use sequence::MeshSequenceSource;
 pub use settings::CaptureSettings;

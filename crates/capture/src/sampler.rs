@@ -11,6 +11,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 use tessera_core::{PointCloud, Rng, SurfacePoint, TriMesh};
 
+use crate::multiview::{StudioKind, scan_multiview};
 use crate::{CaptureError, CaptureSettings};
 
 /// Points drawn per random stream. Fixed, so that chunks (and the result) do not depend on
@@ -122,7 +123,9 @@ pub fn fixed_hole_centers(
     Ok((0..settings.holes).map(|_| sampler.draw(&mut rng).0).collect())
 }
 
-/// Scans `mesh` (the surface at frame number `frame`) as `settings` say. `fixed_holes`, when
+/// Scans `mesh` (the surface at frame number `frame`) as `settings` say: evenly over the
+/// whole surface, or from the multi-view studio's cameras ([`scan_multiview`]) when
+/// `settings.studio.kind` says so. `fixed_holes`, when
 /// given, places the holes at those surface points instead of drawing them for this frame
 /// (see [`fixed_hole_centers`]).
 pub fn sample_frame(
@@ -159,6 +162,9 @@ pub fn sample_frame(
             (0..settings.holes).map(|_| sampler.draw(&mut rng).1).collect()
         }
     };
+    if settings.studio.kind == StudioKind::Multiview {
+        return scan_multiview(mesh, frame, settings, &hole_centers);
+    }
     let r2 = settings.hole_radius * settings.hole_radius;
     let in_hole = |p: Vec3| hole_centers.iter().any(|c| c.distance_squared(p) < r2);
 

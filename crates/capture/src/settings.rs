@@ -22,6 +22,7 @@ use tessera_core::settings::{SettingVisitor, Walk, count_of, number_f32, table};
 use crate::CaptureError;
 use crate::actor::ActorSettings;
 use crate::error::check_number;
+use crate::multiview::StudioSettings;
 
 /// Settings of a virtual capture.
 ///
@@ -76,6 +77,9 @@ pub struct CaptureSettings {
     /// How the built-in actor is built when the source is `builtin:*` (`[actor]`; defaults
     /// in [`ActorSettings`]).
     pub actor: ActorSettings,
+    /// Which scanner: the ideal one (points evenly over the whole surface) or the multi-view
+    /// studio's cameras (`[studio]`; see [`crate::multiview`]). Default the ideal one.
+    pub studio: StudioSettings,
 }
 
 impl Default for CaptureSettings {
@@ -95,6 +99,7 @@ impl Default for CaptureSettings {
             seed: 1,
             loop_clips: true,
             actor: ActorSettings::default(),
+            studio: StudioSettings::default(),
         }
     }
 }
@@ -138,7 +143,7 @@ impl CaptureSettings {
                 reason: "must be at most 10 000",
             });
         }
-        Ok(())
+        self.studio.validate()
     }
 
     /// Checks every setting, the frame list included (the actor's errors are named
@@ -192,6 +197,7 @@ impl Walk for CaptureSettings {
         count_of(v, "seed", &mut self.seed, 0..=1000);
         v.switch("loop_clips", &mut self.loop_clips);
         table(v, "actor", &mut self.actor);
+        table(v, "studio", &mut self.studio);
     }
 }
 

@@ -293,3 +293,34 @@ fn a_fixed_topology_mesh_sequence_is_a_source_with_ground_truth() {
     assert!(text(&out).contains("frame 3") && text(&out).contains("actor"), "{}", text(&out));
     assert!(!d.join("mixed/run.tracks").exists());
 }
+
+#[test]
+fn a_multiview_studio_capture_tracks_through_its_floor_and_strays() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = tessera(
+        d,
+        &[
+            "capture",
+            "--studio",
+            "multiview",
+            "--frames",
+            "1-3",
+            "--points",
+            "30000",
+            "--out",
+            "mv/frame.####.ply",
+            "-q",
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let out = small_track(d, "mv/frame.####.ply", "mv/run.tracks", &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("floor") && text(&out).contains("strays"), "{}", text(&out));
+    let mean = eval_mean(d, "mv/run.tracks", &[]);
+    eprintln!("multi-view capture: mean error {mean} of the diagonal");
+    assert!(mean > 0.0 && mean < 0.01, "mean error {mean} of the diagonal");
+    let out =
+        tessera(d, &["capture", "--studio", "sideways", "--frames", "1", "--out", "x/f.####.ply"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}

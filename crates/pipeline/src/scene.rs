@@ -20,6 +20,8 @@
 //!
 //! [capture]                    # tessera_capture::CaptureSettings (for a `source`)
 //! points = 100000
+//! [capture.studio]
+//! kind = "multiview"           # a ring of cameras instead of the ideal scanner
 //!
 //! [cvt]                        # tessera_cvt::CvtSettings; frame f uses seed + f
 //! cells = 5000

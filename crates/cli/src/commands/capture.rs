@@ -12,8 +12,8 @@ use anyhow::{Context as _, Result};
 use rayon::prelude::*;
 use tessera_capture::folder::{relative_to, truth_beside};
 use tessera_capture::{
-    ActorSettings, CaptureFolder, CaptureInfo, CaptureSettings, SourceSpec, capture_frame,
-    check_frames, open_source, source_frames,
+    ActorSettings, CaptureFolder, CaptureInfo, CaptureSettings, SourceSpec, StudioSettings,
+    capture_frame, check_frames, open_source, source_frames,
 };
 use tessera_io::{FramePattern, FrameSpec, PlyFormat, write_ply_cloud, write_ply_mesh};
 
@@ -66,6 +66,12 @@ pub struct Args {
     /// Seed of every random draw.
     #[arg(long, default_value_t = CaptureSettings::default().seed)]
     pub seed: u64,
+    /// The scanner: ideal (points evenly over the whole surface, exact normals) or multiview
+    /// (8 cameras on a ring and one above: points where a camera sees the body, noise along
+    /// the rays, estimated normals, the floor, clusters of strays; a scene's
+    /// `[capture.studio]` sets every camera setting).
+    #[arg(long, default_value = "ideal")]
+    pub studio: String,
     /// Built-in actor: grid spacing of its surface extraction, metres.
     #[arg(long, default_value_t = ActorSettings::default().resolution)]
     pub actor_resolution: f32,
@@ -149,7 +155,13 @@ pub fn settings_of(args: &Args) -> Result<CaptureSettings> {
     frames.sort_unstable();
     frames.dedup();
     let defaults = CaptureSettings::default();
+    let studio = match args.studio.as_str() {
+        "ideal" => StudioSettings::default(),
+        "multiview" => StudioSettings::multiview(),
+        other => return Err(bad_input(format!("--studio {other}: use ideal or multiview"))),
+    };
     let settings = CaptureSettings {
+        studio,
         frames,
         fps: args.fps,
         origin_frame: args.origin_frame,

@@ -1,0 +1,190 @@
+//! Rays against a triangle mesh: a bounding-volume hierarchy (median splits on the longest
+//! axis, four triangles a leaf) and the first hit along a ray (Möller–Trumbore), for the
+//! cameras of the multi-view studio.
+
+use glam::Vec3;
+use tessera_core::TriMesh;
+
+/// Triangles per leaf at most.
+const LEAF: usize = 4;
+
+/// A node: its box, and either two children (`count == 0`: `first` is the left child, the
+/// right one follows it) or `count` triangles from `first` in [`RayMesh::order`].
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    lo: Vec3,
+    hi: Vec3,
+    first: u32,
+    count: u32,
+}
+
+/// The first surface a ray meets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// Distance along the (unit) ray, metres.
+    pub t: f32,
+    /// The triangle.
+    pub triangle: u32,
+    /// Barycentric weights of its corners.
+    pub barycentric: [f32; 3],
+}
+
+/// A mesh prepared for ray casting.
+#[derive(Debug, Clone)]
+pub struct RayMesh<'a> {
+    mesh: &'a TriMesh,
+    nodes: Vec<Node>,
+    order: Vec<u32>,
+}
+
+impl<'a> RayMesh<'a> {
+    /// Builds the hierarchy of `mesh` (valid indices expected: [`TriMesh::validate`]).
+    pub fn new(mesh: &'a TriMesh) -> RayMesh<'a> {
+        let centres: Vec<Vec3> =
+            (0..mesh.triangles.len()).map(|t| mesh.corners(t).iter().sum::<Vec3>() / 3.0).collect();
+        let mut order: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * mesh.triangles.len() / LEAF + 1);
+        nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
+        // (node, range start, range end), built depth first.
+        let mut todo = vec![(0usize, 0usize, order.len())];
+        while let Some((n, start, end)) = todo.pop() {
+            let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+            for &t in &order[start..end] {
+                for p in mesh.corners(t as usize) {
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                }
+            }
+            nodes[n].lo = lo;
+            nodes[n].hi = hi;
+            if end - start <= LEAF {
+                nodes[n].first = start as u32;
+                nodes[n].count = (end - start) as u32;
+                continue;
+            }
+            let axis = (hi - lo)
+                .to_array()
+                .iter()
+                .enumerate()
+                .fold(0, |best, (a, &e)| if e > (hi - lo)[best] { a } else { best });
+            let mid = (start + end) / 2;
+            order[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
+                centres[a as usize][axis].total_cmp(&centres[b as usize][axis]).then(a.cmp(&b))
+            });
+            let left = nodes.len();
+            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
+            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
+            nodes[n].first = left as u32;
+            todo.push((left + 1, mid, end));
+            todo.push((left, start, mid));
+        }
+        RayMesh { mesh, nodes, order }
+    }
+
+    /// The first triangle the ray from `origin` along the unit `direction` meets, within
+    /// `max_t`.
+    pub fn first_hit(&self, origin: Vec3, direction: Vec3, max_t: f32) -> Option<Hit> {
+        if self.order.is_empty() {
+            return None;
+        }
+        let inv = direction.recip();
+        let mut best: Option<Hit> = None;
+        let mut limit = max_t;
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = self.nodes[stack[top] as usize];
+            if !slab(node.lo, node.hi, origin, inv, limit) {
+                continue;
+            }
+            if node.count > 0 {
+                let range = node.first as usize..(node.first + node.count) as usize;
+                for &t in &self.order[range] {
+                    if let Some(hit) = self.triangle_hit(t, origin, direction, limit) {
+                        limit = hit.t;
+                        best = Some(hit);
+                    }
+                }
+            } else if top + 2 <= stack.len() {
+                stack[top] = node.first;
+                stack[top + 1] = node.first + 1;
+                top += 2;
+            }
+        }
+        best
+    }
+
+    fn triangle_hit(&self, t: u32, origin: Vec3, direction: Vec3, limit: f32) -> Option<Hit> {
+        let [a, b, c] = self.mesh.corners(t as usize);
+        let (e1, e2) = (b - a, c - a);
+        let p = direction.cross(e2);
+        let det = e1.dot(p);
+        if det.abs() < 1e-12 {
+            return None;
+        }
+        let inv = 1.0 / det;
+        let s = origin - a;
+        let u = s.dot(p) * inv;
+        if !(0.0..=1.0).contains(&u) {
+            return None;
+        }
+        let q = s.cross(e1);
+        let v = direction.dot(q) * inv;
+        if v < 0.0 || u + v > 1.0 {
+            return None;
+        }
+        let d = e2.dot(q) * inv;
+        (d > 1e-6 && d < limit).then_some(Hit {
+            t: d,
+            triangle: t,
+            barycentric: [1.0 - u - v, u, v],
+        })
+    }
+}
+
+/// Whether the ray meets the box before `limit`.
+fn slab(lo: Vec3, hi: Vec3, origin: Vec3, inv: Vec3, limit: f32) -> bool {
+    let t0 = (lo - origin) * inv;
+    let t1 = (hi - origin) * inv;
+    let near = t0.min(t1).max_element().max(0.0);
+    let far = t0.max(t1).min_element().min(limit);
+    // NaN (a ray in a box's plane) compares as unordered: the box is then searched.
+    near.partial_cmp(&far) != Some(std::cmp::Ordering::Greater)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tessera_core::Rng;
+
+    #[test]
+    fn hits_agree_with_testing_every_triangle() {
+        let mut rng = Rng::new(4);
+        // A soup of random triangles in the unit box.
+        let mut positions = Vec::new();
+        let mut triangles = Vec::new();
+        for t in 0..300u32 {
+            let c = rng.in_box(glam::DVec3::ZERO, glam::DVec3::ONE).as_vec3();
+            for _ in 0..3 {
+                positions.push(c + rng.unit_vec3() * 0.08);
+            }
+            triangles.push([3 * t, 3 * t + 1, 3 * t + 2]);
+        }
+        let mesh = TriMesh::new(positions, triangles);
+        let rays = RayMesh::new(&mesh);
+        let mut hits = 0;
+        for _ in 0..500 {
+            let origin = Vec3::new(0.5, 0.5, -2.0) + rng.unit_vec3() * 0.3;
+            let target = rng.in_box(glam::DVec3::ZERO, glam::DVec3::ONE).as_vec3();
+            let d = (target - origin).normalize();
+            let brute = (0..mesh.triangles.len() as u32)
+                .filter_map(|t| rays.triangle_hit(t, origin, d, f32::INFINITY))
+                .min_by(|a, b| a.t.total_cmp(&b.t));
+            let fast = rays.first_hit(origin, d, f32::INFINITY);
+            assert_eq!(fast.map(|h| h.triangle), brute.map(|h| h.triangle));
+            hits += usize::from(fast.is_some());
+        }
+        assert!(hits > 50, "{hits}");
+    }
+}
