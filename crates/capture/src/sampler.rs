@@ -11,7 +11,6 @@ use glam::Vec3;
 use rayon::prelude::*;
 use tessera_core::{PointCloud, Rng, SurfacePoint, TriMesh};
 
-use crate::multiview::{StudioKind, scan_multiview};
 use crate::{CaptureError, CaptureSettings};
 
 /// Points drawn per random stream. Fixed, so that chunks (and the result) do not depend on
@@ -123,9 +122,30 @@ pub fn fixed_hole_centers(
     Ok((0..settings.holes).map(|_| sampler.draw(&mut rng).0).collect())
 }
 
-/// Scans `mesh` (the surface at frame number `frame`) as `settings` say: evenly over the
-/// whole surface, or from the multi-view studio's cameras ([`scan_multiview`]) when
-/// `settings.studio.kind` says so. `fixed_holes`, when
+/// The centres of frame `frame`'s holes on the surface `sampler` draws on: `fixed_holes`
+/// posed on it, or drawn for this frame.
+pub(crate) fn frame_hole_centers(
+    sampler: &SurfaceSampler<'_>,
+    frame: i64,
+    settings: &CaptureSettings,
+    fixed_holes: Option<&[SurfacePoint]>,
+) -> Vec<Vec3> {
+    let mesh = sampler.mesh();
+    match fixed_holes {
+        Some(points) => points
+            .iter()
+            .map(|s| s.position(&mesh.triangles, &mesh.positions).unwrap_or(Vec3::NAN))
+            .collect(),
+        None => {
+            let mut rng = Rng::stream(frame_key(settings.seed, frame), 1);
+            (0..settings.holes).map(|_| sampler.draw(&mut rng).1).collect()
+        }
+    }
+}
+
+/// Scans `mesh` (the surface at frame number `frame`) as `settings` say, evenly over the
+/// whole surface: the ideal scanner, whatever `settings.studio` says (the studio's
+/// [`crate::capture_frame`] picks the scanner). `fixed_holes`, when
 /// given, places the holes at those surface points instead of drawing them for this frame
 /// (see [`fixed_hole_centers`]).
 pub fn sample_frame(
@@ -152,19 +172,7 @@ pub fn sample_frame(
         }
     }
 
-    let hole_centers: Vec<Vec3> = match fixed_holes {
-        Some(points) => points
-            .iter()
-            .map(|s| s.position(&mesh.triangles, &mesh.positions).unwrap_or(Vec3::NAN))
-            .collect(),
-        None => {
-            let mut rng = Rng::stream(key, 1);
-            (0..settings.holes).map(|_| sampler.draw(&mut rng).1).collect()
-        }
-    };
-    if settings.studio.kind == StudioKind::Multiview {
-        return scan_multiview(mesh, frame, settings, &hole_centers);
-    }
+    let hole_centers = frame_hole_centers(&sampler, frame, settings, fixed_holes);
     let r2 = settings.hole_radius * settings.hole_radius;
     let in_hole = |p: Vec3| hole_centers.iter().any(|c| c.distance_squared(p) < r2);
 

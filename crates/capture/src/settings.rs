@@ -17,12 +17,11 @@
 
 use serde::{Deserialize, Serialize};
 use tessera_core::FrameStamp;
-use tessera_core::settings::{SettingVisitor, Walk, count_of, number_f32, table};
+use tessera_core::settings::{SettingVisitor, Walk, choice_of, count_of, number_f32, table};
 
 use crate::CaptureError;
 use crate::actor::ActorSettings;
 use crate::error::check_number;
-use crate::multiview::StudioSettings;
 
 /// Settings of a virtual capture.
 ///
@@ -198,6 +197,160 @@ impl Walk for CaptureSettings {
         v.switch("loop_clips", &mut self.loop_clips);
         table(v, "actor", &mut self.actor);
         table(v, "studio", &mut self.studio);
+    }
+}
+
+/// Which scanner a capture uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StudioKind {
+    /// Points spread evenly over the whole surface by area, with the surface's normals.
+    #[default]
+    Ideal,
+    /// A ring of cameras and one above: the real-stage scan of the module docs.
+    Multiview,
+}
+
+/// Where the cameras of the multi-view studio are and what they get wrong.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StudioSettings {
+    /// `"ideal"` or `"multiview"`. Default `"ideal"`.
+    pub kind: StudioKind,
+    /// Cameras on the ring, 0 to 64. Default 8.
+    pub ring_cameras: usize,
+    /// Radius of the ring around the actor, metres, above 0. Default 3.
+    pub ring_radius: f32,
+    /// Height of the ring's cameras above the floor, metres. Default 1.6.
+    pub ring_height: f32,
+    /// Height of the camera above the centre, metres (0: none). Default 3.5.
+    pub top_height: f32,
+    /// Error along the viewing ray at 3 m, metres (standard deviation; it grows with the
+    /// square of the distance, as stereo depth does), at least 0. Default 0.002.
+    pub depth_noise: f32,
+    /// Error of the estimated normals facing the camera, radians (standard deviation per
+    /// axis; divided by the cosine of the viewing angle, so grazing normals are worse), at
+    /// least 0. Default 0.05.
+    pub normal_noise: f32,
+    /// Fraction of the normals that point the wrong way, as depth-map estimates do at
+    /// silhouettes, 0 to 1. Default 0.01.
+    pub flipped_normals: f32,
+    /// Height of the floor, metres (the actor's frame: +Y up). Default 0.
+    pub floor_height: f32,
+    /// Radius of the scanned floor around the actor, metres (0: no floor). Default 0.8.
+    pub floor_radius: f32,
+    /// Density of the floor's points against the body's, 0 to 1 (the floor is seen by
+    /// every camera and would otherwise take half the points). Default 0.2.
+    pub floor_density: f32,
+    /// Clusters of stray points in the air near the actor, per frame, at most 1000. Default 4.
+    pub clusters: usize,
+    /// Points per cluster, at most 10 000. Default 40.
+    pub cluster_points: usize,
+    /// Radius of a cluster, metres, above 0. Default 0.02.
+    pub cluster_radius: f32,
+}
+
+impl Default for StudioSettings {
+    fn default() -> Self {
+        StudioSettings {
+            kind: StudioKind::Ideal,
+            ring_cameras: 8,
+            ring_radius: 3.0,
+            ring_height: 1.6,
+            top_height: 3.5,
+            depth_noise: 0.002,
+            normal_noise: 0.05,
+            flipped_normals: 0.01,
+            floor_height: 0.0,
+            floor_radius: 0.8,
+            floor_density: 0.2,
+            clusters: 4,
+            cluster_points: 40,
+            cluster_radius: 0.02,
+        }
+    }
+}
+
+impl StudioSettings {
+    /// The multi-view studio ([`crate::multiview`]) with its default cameras.
+    pub fn multiview() -> StudioSettings {
+        StudioSettings { kind: StudioKind::Multiview, ..Default::default() }
+    }
+
+    /// Checks every field, naming a bad one as `studio.KEY`.
+    ///
+    /// # Errors
+    /// [`CaptureError::InvalidSetting`].
+    pub fn validate(&self) -> Result<(), CaptureError> {
+        let count = |name: &'static str, v: usize, max: usize, reason: &'static str| {
+            if v > max {
+                Err(CaptureError::InvalidSetting { name, value: v.to_string(), reason })
+            } else {
+                Ok(())
+            }
+        };
+        count("studio.ring_cameras", self.ring_cameras, 64, "must be at most 64")?;
+        count("studio.clusters", self.clusters, 1000, "must be at most 1000")?;
+        count("studio.cluster_points", self.cluster_points, 10_000, "must be at most 10 000")?;
+        if self.ring_cameras == 0 && self.top_height <= 0.0 {
+            return Err(CaptureError::InvalidSetting {
+                name: "studio.ring_cameras",
+                value: "0".into(),
+                reason: "the studio needs a camera: give ring cameras or a top camera",
+            });
+        }
+        check_number("studio.ring_radius", self.ring_radius.into(), 0.0, true, "must be > 0")?;
+        let finite = |name: &'static str, v: f32| {
+            check_number(name, v.into(), f64::MIN, false, "must be a finite height")
+        };
+        finite("studio.ring_height", self.ring_height)?;
+        finite("studio.floor_height", self.floor_height)?;
+        check_number("studio.top_height", self.top_height.into(), 0.0, false, "must be >= 0")?;
+        check_number("studio.depth_noise", self.depth_noise.into(), 0.0, false, "must be >= 0")?;
+        check_number("studio.normal_noise", self.normal_noise.into(), 0.0, false, "must be >= 0")?;
+        if !(0.0..=1.0).contains(&self.flipped_normals) {
+            return Err(CaptureError::InvalidSetting {
+                name: "studio.flipped_normals",
+                value: self.flipped_normals.to_string(),
+                reason: "must be a fraction between 0 and 1",
+            });
+        }
+        check_number("studio.floor_radius", self.floor_radius.into(), 0.0, false, "must be >= 0")?;
+        if !(0.0..=1.0).contains(&self.floor_density) {
+            return Err(CaptureError::InvalidSetting {
+                name: "studio.floor_density",
+                value: self.floor_density.to_string(),
+                reason: "must be a fraction between 0 and 1",
+            });
+        }
+        check_number(
+            "studio.cluster_radius",
+            self.cluster_radius.into(),
+            0.0,
+            true,
+            "must be > 0",
+        )?;
+        Ok(())
+    }
+}
+
+impl Walk for StudioSettings {
+    fn walk(&mut self, v: &mut dyn SettingVisitor) {
+        let kinds = [("ideal", StudioKind::Ideal), ("multiview", StudioKind::Multiview)];
+        choice_of(v, "kind", &mut self.kind, &kinds);
+        count_of(v, "ring_cameras", &mut self.ring_cameras, 0..=16);
+        number_f32(v, "ring_radius", &mut self.ring_radius, 1.0..=10.0, "m");
+        number_f32(v, "ring_height", &mut self.ring_height, 0.0..=4.0, "m");
+        number_f32(v, "top_height", &mut self.top_height, 0.0..=8.0, "m");
+        number_f32(v, "depth_noise", &mut self.depth_noise, 0.0..=0.02, "m");
+        number_f32(v, "normal_noise", &mut self.normal_noise, 0.0..=0.5, "rad");
+        number_f32(v, "flipped_normals", &mut self.flipped_normals, 0.0..=0.2, "");
+        number_f32(v, "floor_height", &mut self.floor_height, -2.0..=2.0, "m");
+        number_f32(v, "floor_radius", &mut self.floor_radius, 0.0..=3.0, "m");
+        number_f32(v, "floor_density", &mut self.floor_density, 0.0..=1.0, "");
+        count_of(v, "clusters", &mut self.clusters, 0..=50);
+        count_of(v, "cluster_points", &mut self.cluster_points, 1..=500);
+        number_f32(v, "cluster_radius", &mut self.cluster_radius, 0.001..=0.2, "m");
     }
 }
 

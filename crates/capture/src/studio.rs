@@ -6,7 +6,9 @@ use tessera_core::{
     SurfacePoint, TriMesh,
 };
 
-use crate::sampler::{fixed_hole_centers, sample_frame};
+use crate::multiview::scan_multiview;
+use crate::sampler::{SurfaceSampler, fixed_hole_centers, frame_hole_centers, sample_frame};
+use crate::settings::StudioKind;
 use crate::{AnimatedSource, CaptureError, CaptureSettings};
 
 /// One captured frame and its ground truth.
@@ -26,7 +28,8 @@ pub struct FrameCapture {
 }
 
 /// Captures frame number `frame` of `source`: poses the surface at the frame's time and scans
-/// it.
+/// it with the scanner `settings.studio` names (the ideal one, [`sample_frame`], or the
+/// multi-view studio, [`scan_multiview`]).
 pub fn capture_frame<S: AnimatedSource + ?Sized>(
     source: &S,
     frame: i64,
@@ -47,7 +50,14 @@ pub fn capture_frame<S: AnimatedSource + ?Sized>(
     } else {
         None
     };
-    let sample = sample_frame(&surface, frame, settings, fixed.as_deref())?;
+    let sample = match settings.studio.kind {
+        StudioKind::Ideal => sample_frame(&surface, frame, settings, fixed.as_deref())?,
+        StudioKind::Multiview => {
+            let sampler = SurfaceSampler::new(&surface)?;
+            let holes = frame_hole_centers(&sampler, frame, settings, fixed.as_deref());
+            scan_multiview(&surface, frame, settings, &holes)?
+        }
+    };
     Ok(FrameCapture {
         stamp,
         cloud: sample.cloud,
