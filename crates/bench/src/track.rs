@@ -1,4 +1,5 @@
-//! The tracking workload: the built-in runner captured in memory, each frame tessellated from
+//! The tracking workload: the built-in runner captured in memory (by the multi-view studio
+//! unless asked for the ideal scanner), each frame tessellated from
 //! its cloud (Poisson reconstruction and CVT, timed apart), fitted (timed, with the
 //! association and solve shares), then scored against the ground truth; and one Gauss-Newton
 //! solve on the template's patch graph, block-sparse against a dense Cholesky.
@@ -10,10 +11,13 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector, Matrix6};
-use tessera_capture::{CaptureSettings, Motion, ProceduralActor, capture_frame, ground_truth};
+use tessera_capture::{
+    CaptureSettings, Motion, ProceduralActor, StudioKind, StudioSettings, capture_frame,
+    ground_truth,
+};
 use tessera_core::Rng;
 use tessera_cvt::CvtSettings;
-use tessera_pipeline::run::tessellate_frame;
+use tessera_pipeline::run::{tessellate_frame, without_clutter};
 use tessera_track::sparse::{BlockPattern, BlockSystem};
 use tessera_track::{
     EvalSettings, FrameReport, ObserveSettings, Template, TemplateSettings, TrackSettings,
@@ -40,6 +44,9 @@ pub struct TrackBenchSettings {
     pub template_iterations: usize,
     /// Runs of the solve comparison (the dense one runs at most 3 times). Default 9.
     pub solve_runs: usize,
+    /// The scanner: the multi-view studio (default; its floor and strays are left out of
+    /// each frame's cloud as the pipeline does) or the ideal one.
+    pub studio: StudioKind,
 }
 
 impl Default for TrackBenchSettings {
@@ -52,6 +59,7 @@ impl Default for TrackBenchSettings {
             cvt_iterations: 10,
             template_iterations: 50,
             solve_runs: 9,
+            studio: StudioKind::Multiview,
         }
     }
 }
@@ -127,23 +135,30 @@ pub fn run(
     let capture = CaptureSettings {
         frames: (1..=frames).collect(),
         points: settings.points,
+        studio: StudioSettings { kind: settings.studio, ..Default::default() },
         ..Default::default()
     };
+
     let actor = ProceduralActor::new(Motion::Run, &capture.actor)?;
     let truth = ground_truth(&actor, &capture)?;
+    // A frame's cloud as the pipeline's capture stage hands it on (without the floor and the
+    // strays the multi-view studio scans).
+    let scan = |number: i64| -> Result<_, BenchError> {
+        Ok(without_clutter(capture_frame(&actor, number, &capture)?.cloud, "").0)
+    };
     let stamps = capture.stamps();
     let cvt = CvtSettings { cells: settings.cells, seed: 1, ..Default::default() };
 
-    let first = capture_frame(&actor, 1, &capture)?;
+    let first = scan(1)?;
     let start = Instant::now();
     let mut template_cvt = cvt.for_frame(1);
     template_cvt.optimizer.iterations = settings.template_iterations;
-    let template_cells = tessellate_frame(&first.cloud, &template_cvt)?;
+    let template_cells = tessellate_frame(&first, &template_cvt)?;
     let template_cvt_s = start.elapsed().as_secs_f64();
     let start = Instant::now();
     let template = build_template(
         &template_cells,
-        &first.cloud,
+        &first,
         &TemplateSettings { patches: settings.patches, ..Default::default() },
     )?;
     let template_build_s = start.elapsed().as_secs_f64();
@@ -154,15 +169,15 @@ pub fn run(
     let mut observations = |i: usize| -> Result<_, BenchError> {
         let number = stamps[i].number;
         let start = Instant::now();
-        let captured = capture_frame(&actor, number, &capture)?;
+        let captured = scan(number)?;
         capture_s.push(start.elapsed().as_secs_f64());
         let start = Instant::now();
         let mut s = cvt.for_frame(number);
         s.optimizer.iterations = settings.cvt_iterations;
-        let cells = tessellate_frame(&captured.cloud, &s)?;
+        let cells = tessellate_frame(&captured, &s)?;
         last_cvt_s.set(start.elapsed().as_secs_f64());
         cvt_s.push(last_cvt_s.get());
-        Ok(observe(Some(&cells), &captured.cloud, number, &ObserveSettings::default())?)
+        Ok(observe(Some(&cells), &captured, number, &ObserveSettings::default())?)
     };
     let mut fitted = |report: &FrameReport| {
         fit_s.push(report.seconds);
@@ -254,7 +269,11 @@ impl std::fmt::Display for TrackBench {
         let s = &self.settings;
         writeln!(
             f,
-            "track: built-in runner, {} frames at {} fps, {} points per frame, {} cells, {} patches",
+            "track: built-in runner, {} studio, {} frames at {} fps, {} points per frame, {} cells, {} patches",
+            match s.studio {
+                StudioKind::Ideal => "ideal",
+                StudioKind::Multiview => "multi-view",
+            },
             s.frames.max(2),
             self.fps,
             s.points,
@@ -270,7 +289,7 @@ impl std::fmt::Display for TrackBench {
             &[self.template_cvt_s],
         )?;
         row("template: patches (k-medoids) and surface points", &[self.template_build_s])?;
-        row("capture one frame (pose + scan)", &self.capture_s)?;
+        row("capture one frame (scan; floor and strays out)", &self.capture_s)?;
         row(&format!("per-frame CVT (Poisson + {} iterations)", s.cvt_iterations), &self.cvt_s)?;
         row("fit one frame", &self.fit_s)?;
         row("  of which association (E-steps)", &self.association_s)?;

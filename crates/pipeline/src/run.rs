@@ -42,7 +42,9 @@ use crate::stages::{self, Run};
 pub use crate::report::{
     Progress, ProgressFn, RunOptions, RunReport, Stage, StageReport, StageStatus,
 };
-pub use crate::stages::capture::{is_closed_solid, open_mesh_cloud, read_oriented_frame};
+pub use crate::stages::capture::{
+    is_closed_solid, open_mesh_cloud, read_oriented_frame, without_clutter,
+};
 pub use crate::stages::cvt::tessellate_frame;
 pub use crate::stages::track::{recorded_truth, track_record};
 

@@ -67,7 +67,7 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
-use tessera_capture::{CaptureSettings, SourceSpec};
+use tessera_capture::{CaptureSettings, SourceSpec, StudioSettings};
 use tessera_core::glam::{Quat, Vec3};
 use tessera_core::{CellTracks, RigidPose, Tessellation};
 use tessera_cvt::CvtSettings;
@@ -634,8 +634,8 @@ impl Scene {
         Ok(scene)
     }
 
-    /// The scene of `tessera demo`: the built-in runner, eroding under gravity while a
-    /// pendulum knocks chunks off; `frames` and `cells` size it.
+    /// The scene of `tessera demo`: the built-in runner scanned by the multi-view studio,
+    /// eroding under gravity while a pendulum knocks chunks off; `frames` and `cells` size it.
     pub fn demo(frames: &str, cells: usize, points: usize) -> Scene {
         let mut tracking = TrackingSection::default();
         tracking.template.patches = (cells / 25).clamp(1, 200);
@@ -645,7 +645,12 @@ impl Scene {
                 frames: frames.into(),
                 ..InputSection::default()
             }),
-            capture: CaptureSettings { points, ..CaptureSettings::default() },
+            // Captured as a real stage does (issue 16): the multi-view studio.
+            capture: CaptureSettings {
+                points,
+                studio: StudioSettings::multiview(),
+                ..CaptureSettings::default()
+            },
             cvt: CvtSettings { cells, ..CvtSettings::default() },
             tracking,
             simulation: SimSettings::default(),

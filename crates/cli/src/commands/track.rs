@@ -146,6 +146,9 @@ pub struct BenchArgs {
     /// Per-frame CVT iterations.
     #[arg(long, default_value_t = 10)]
     pub cvt_iterations: usize,
+    /// The scanner: multiview (the multi-view studio, default) or ideal.
+    #[arg(long, default_value = "multiview")]
+    pub studio: String,
     /// A tiny run (3 frames, 300 cells, 12 patches, 10 000 points) that only checks the
     /// benchmark works.
     #[arg(long)]
@@ -560,8 +563,13 @@ pub fn eval(ctx: &Context, args: EvalArgs) -> Result<()> {
 /// tessellated from its cloud (timed apart), then fitted (timed), then scored
 /// ([`tessera_bench::track`]).
 pub fn bench(ctx: &Context, args: &BenchArgs) -> Result<()> {
+    let studio = match args.studio.as_str() {
+        "multiview" => tessera_capture::StudioKind::Multiview,
+        "ideal" => tessera_capture::StudioKind::Ideal,
+        other => return Err(bad_input(format!("--studio {other}: use multiview or ideal"))),
+    };
     let settings = if args.smoke {
-        TrackBenchSettings::smoke()
+        TrackBenchSettings { studio, ..TrackBenchSettings::smoke() }
     } else {
         TrackBenchSettings {
             frames: args.frames.max(2),
@@ -569,6 +577,7 @@ pub fn bench(ctx: &Context, args: &BenchArgs) -> Result<()> {
             patches: args.patches,
             points: args.points,
             cvt_iterations: args.cvt_iterations,
+            studio,
             ..Default::default()
         }
     };
