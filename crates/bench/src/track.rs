@@ -311,13 +311,15 @@ impl std::fmt::Display for TrackBench {
         let m = &self.metrics;
         write!(
             f,
-            "accuracy: mean {:.3}%, rms {:.3}%, p95 {:.3}%, max {:.3}% of the {:.2} m diagonal; drift {:.2}",
+            "accuracy: mean {:.3}%, rms {:.3}%, p95 {:.3}%, max {:.3}% of the {:.2} m diagonal; drift {:.2}; shape fit mean {:.3}%, worst frame {:.3}%",
             100.0 * m.fraction(m.mean),
             100.0 * m.fraction(m.rms),
             100.0 * m.fraction(m.p95),
             100.0 * m.fraction(m.max),
             m.diagonal,
-            m.drift_ratio
+            m.drift_ratio,
+            100.0 * m.fraction(m.shape_fit_mean),
+            100.0 * m.fraction(m.shape_fit_max)
         )
     }
 }

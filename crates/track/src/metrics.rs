@@ -7,12 +7,21 @@
 //! diagonal of the true surface's bounding box at the reference frame (one body's extent,
 //! not the whole run's path: a stricter scale for a moving actor).
 //!
+//! The shape fit measures the surface alone, not the correspondences: at every frame, the
+//! carried points (the posed template's surface) against the same number of points on the
+//! true surface, each side's mean point-to-plane distance to the nearest point of the other
+//! (through that point's normal: the true triangle's, or the carried one turned by its cell),
+//! averaged over both sides. A track whose points slide along the body fits its shape and
+//! still has large errors above; one that loses a limb has both.
+//!
 //! The stretch metric measures how much neighbouring cells of different patches disagree:
 //! for every pair of adjacent cells on a patch border, the distance between the images of
 //! their shared point (the midpoint of their rest centroids) under the two cells' poses.
 
 use tessera_core::glam::{DVec3, Vec3};
 use tessera_core::{AnimatedMesh, CellTracks, Rng, SurfacePoint, Tessellation};
+
+use rayon::prelude::*;
 
 use crate::TrackError;
 use crate::geometry::{Grid, V3, v3f};
@@ -80,6 +89,14 @@ pub struct TrackingMetrics {
     pub stretch_max: f64,
     /// Mean cell size of the template, metres (the scale of the stretch figures).
     pub cell_size: f64,
+    /// Two-sided shape fit per frame, metres (0 at the reference): how far the posed
+    /// template's surface lies from the true surface, whichever points carry which (see the
+    /// module docs).
+    pub frame_shape_fit: Vec<f64>,
+    /// Mean of the shape fit over the compared frames, metres.
+    pub shape_fit_mean: f64,
+    /// The worst frame's shape fit, metres.
+    pub shape_fit_max: f64,
 }
 
 impl TrackingMetrics {
@@ -264,6 +281,11 @@ pub fn evaluate(
             all.extend(errs);
         }
     }
+    let frame_shape_fit = shape_fit(tracks, truth, &truth_of, &kept, &attach, r, outward, h);
+    let fits: Vec<f64> = (0..nf).filter(|&f| f != r).map(|f| frame_shape_fit[f]).collect();
+    let shape_fit_mean =
+        if fits.is_empty() { 0.0 } else { fits.iter().sum::<f64>() / fits.len() as f64 };
+    let shape_fit_max = fits.iter().copied().fold(0.0, f64::max);
     all.sort_by(f64::total_cmp);
     let count = all.len().max(1) as f64;
     let mean = all.iter().sum::<f64>() / count;
@@ -320,7 +342,65 @@ pub fn evaluate(
         stretch_p95: percentile(&stretch, 0.95),
         stretch_max: stretch.last().copied().unwrap_or(0.0),
         cell_size: template.mean_cell_size(),
+        frame_shape_fit,
+        shape_fit_mean,
+        shape_fit_max,
     })
+}
+
+/// The two-sided shape fit of every frame (module docs): carried points `attach` (cell and
+/// rest position) of the samples `kept` against the samples on each frame's true surface.
+#[allow(clippy::too_many_arguments)]
+fn shape_fit(
+    tracks: &CellTracks,
+    truth: &AnimatedMesh,
+    truth_of: &[usize],
+    kept: &[SurfacePoint],
+    attach: &[(usize, Vec3)],
+    reference: usize,
+    outward: f32,
+    h: f64,
+) -> Vec<f64> {
+    let ref_poses = tracks.frame(reference).unwrap_or(&[]);
+    let ref_mesh = &truth.frames[truth_of[reference]];
+    let normal_on = |mesh: &[Vec3], s: &SurfacePoint| {
+        triangle_normal(&truth.triangles, mesh, s.triangle as usize) * outward
+    };
+    let rest_normals: Vec<Vec3> = kept.iter().map(|s| normal_on(ref_mesh, s)).collect();
+    // Mean point-to-plane distance from each of `from` to the nearest of `to`.
+    let one_way = |from: &[V3], to: &[V3], to_normals: &[V3]| -> f64 {
+        let grid = Grid::new(to, h);
+        let sum: f64 = from
+            .par_iter()
+            .map(|q| {
+                grid.nearest(to, q, |_| true).map_or(0.0, |j| (q - to[j]).dot(&to_normals[j]).abs())
+            })
+            .sum();
+        sum / from.len().max(1) as f64
+    };
+    (0..tracks.frame_count())
+        .map(|f| {
+            if f == reference {
+                return 0.0;
+            }
+            let poses = tracks.frame(f).unwrap_or(&[]);
+            let mesh = &truth.frames[truth_of[f]];
+            let carried: Vec<V3> =
+                attach.iter().map(|&(c, x)| v3f(poses[c].transform_point(x))).collect();
+            let carried_normals: Vec<V3> = attach
+                .iter()
+                .zip(&rest_normals)
+                .map(|(&(c, _), &n)| v3f(poses[c].rotation * (ref_poses[c].rotation.inverse() * n)))
+                .collect();
+            let on_truth: Vec<V3> = kept
+                .iter()
+                .map(|s| v3f(s.position(&truth.triangles, mesh).unwrap_or(Vec3::ZERO)))
+                .collect();
+            let truth_normals: Vec<V3> = kept.iter().map(|s| v3f(normal_on(mesh, s))).collect();
+            0.5 * (one_way(&carried, &on_truth, &truth_normals)
+                + one_way(&on_truth, &carried, &carried_normals))
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -386,6 +466,7 @@ mod tests {
         // Perfect tracks.
         let m = evaluate(&tracks(0.1), &t, None, &truth, &settings).unwrap();
         assert!(m.max < 1e-5, "{m:?}");
+        assert!(m.shape_fit_max < 1e-5, "{m:?}");
         assert!((m.diagonal - 0.5 * 3f64.sqrt()).abs() < 1e-6);
         assert_eq!(m.frames, 2);
         // Tracks that never move: every point lags by the true displacement.
@@ -396,6 +477,24 @@ mod tests {
         assert!((m.drift_ratio - 2.0).abs() < 1e-4);
         // Rigid tracks: neighbouring cells agree everywhere.
         assert!(m.stretch_max < 1e-6);
+        // The shape of a cube that did not move lies off the true one where its faces face
+        // the motion: some, not all, of the lag.
+        assert!(m.frame_shape_fit[2] > 0.02 && m.frame_shape_fit[2] < 0.2, "{m:?}");
+        // Tracks that turn the (symmetric) cube a quarter about its centre while it stands
+        // still: every point slides to another face, the shape fits exactly.
+        let still = AnimatedMesh { frames: vec![shift(0.0); 3], ..truth.clone() };
+        let centre = Vec3::splat(0.25);
+        let turned = |f: usize| {
+            let q = tessera_core::glam::Quat::from_rotation_y(
+                std::f32::consts::FRAC_PI_2 * f.min(1) as f32,
+            );
+            RigidPose::new(centre - q * centre, q)
+        };
+        let sliding =
+            CellTracks { poses: (0..3).flat_map(|f| vec![turned(f); 8]).collect(), ..tracks(0.0) };
+        let m = evaluate(&sliding, &t, None, &still, &settings).unwrap();
+        assert!(m.mean > 0.1, "{m:?}");
+        assert!(m.shape_fit_max < 0.01, "{m:?}");
         // A frame number without ground truth is an error.
         let mut bad = tracks(0.1);
         bad.stamps[2].number = 99;

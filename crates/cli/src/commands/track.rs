@@ -469,6 +469,13 @@ fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
         m.drift_ratio
     );
     crate::outln!(
+        "  shape fit (posed template <-> true surface, both ways): mean {:.2} mm ({:.3}%), worst frame {:.2} mm ({:.3}%)",
+        m.shape_fit_mean * 1e3,
+        pct(m.shape_fit_mean),
+        m.shape_fit_max * 1e3,
+        pct(m.shape_fit_max)
+    );
+    crate::outln!(
         "  patch-border stretch ({} cell pairs): mean {:.2} mm, p95 {:.2} mm, max {:.2} mm (cell size {:.1} mm)",
         m.border_pairs,
         m.stretch_mean * 1e3,
@@ -477,14 +484,22 @@ fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
         m.cell_size * 1e3
     );
     if curve {
-        crate::outln!("  {:>6} {:>10} {:>10} {:>10}", "frame", "mean mm", "rms mm", "max mm");
+        crate::outln!(
+            "  {:>6} {:>10} {:>10} {:>10} {:>12}",
+            "frame",
+            "mean mm",
+            "rms mm",
+            "max mm",
+            "shape fit mm"
+        );
         for i in 0..m.frame_numbers.len() {
             crate::outln!(
-                "  {:>6} {:>10.2} {:>10.2} {:>10.2}",
+                "  {:>6} {:>10.2} {:>10.2} {:>10.2} {:>12.2}",
                 m.frame_numbers[i],
                 m.frame_mean[i] * 1e3,
                 m.frame_rms[i] * 1e3,
-                m.frame_max[i] * 1e3
+                m.frame_max[i] * 1e3,
+                m.frame_shape_fit.get(i).copied().unwrap_or(0.0) * 1e3
             );
         }
     }
@@ -501,8 +516,12 @@ fn metrics_json(m: &TrackingMetrics) -> Value {
         "early_mean": m.early_mean, "late_mean": m.late_mean, "drift_ratio": m.drift_ratio,
         "stretch_mean": m.stretch_mean, "stretch_p95": m.stretch_p95, "stretch_max": m.stretch_max,
         "cell_size": m.cell_size,
+        "shape_fit_mean": m.shape_fit_mean, "shape_fit_max": m.shape_fit_max,
+        "shape_fit_mean_fraction": m.fraction(m.shape_fit_mean),
+        "shape_fit_max_fraction": m.fraction(m.shape_fit_max),
         "frame_numbers": m.frame_numbers,
         "frame_mean": m.frame_mean,
+        "frame_shape_fit": m.frame_shape_fit,
     })
 }
 
