@@ -217,10 +217,12 @@ pub fn scan_multiview(
     let mut rounds = 0;
     while seen.len() < wanted {
         rounds += 1;
+        // Cameras that see nothing after a few rounds will not (a surface too small for
+        // the frame, or behind the floor): an error, not minutes of rays.
+        if seen.is_empty() && rounds > 3 {
+            return Err(empty());
+        }
         if rounds > MAX_ROUNDS {
-            if seen.is_empty() {
-                return Err(empty());
-            }
             break;
         }
         // Enough chunks for what is missing at the hit rate so far (at least 2 at first).
