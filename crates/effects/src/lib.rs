@@ -87,7 +87,7 @@ pub use error::EffectError;
 pub use gravity::{GravityPull, GravityPullSettings};
 pub use heat::{HeatDiffusion, HeatKernel, HeatSettings, HeatWeighting};
 pub use morph::{
-    Deficit, Easing, MatchPair, Morph, MorphSettings, MorphShape, ShapeSchedule, Surplus,
+    Deficit, Easing, MatchPair, Matching, Morph, MorphSettings, MorphShape, ShapeSchedule, Surplus,
     match_cells, morph_shape,
 };
 pub use persistence::{GhostErosion, GhostRecord, PersistenceSettings, TimePersistence};

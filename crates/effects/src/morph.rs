@@ -4,10 +4,14 @@
 //!
 //! # Matching and timing
 //!
-//! Source cells are ordered from the outside in (by depth on their template, shallowest
-//! first), target cells from the inside out (deepest first), as the paper does, and the `k`-th
-//! of one list goes to the `k`-th of the other. When the counts differ the assignment is
-//! balanced over the lists:
+//! With [`Matching::Depth`] (the paper's, default), source cells are ordered from the outside
+//! in (by depth on their template, shallowest first), target cells from the inside out
+//! (deepest first), and the `k`-th of one list goes to the `k`-th of the other.
+//! [`Matching::Spatial`] matches by place instead (the two templates aligned, then bisected
+//! together; see its docs), so the head becomes the head; its entries are ordered by source
+//! depth too, so the morph still runs from the outside in. When the counts differ the
+//! assignment is balanced over the lists (the depth matching as below; the spatial one shares
+//! or copies along its bisection, with the same [`Surplus`] and [`Deficit`] choices):
 //!
 //! - more source cells than target cells: source cell `k` of `n_s` goes to target cell
 //!   `floor(k n_t / n_s)`, so each target cell receives one or two neighbours in the order
@@ -33,9 +37,13 @@
 //! `(1 - s) A + s B`, whose support function is the linear blend of the two. For `0 < s < 1`
 //! its faces, edges and vertices do not depend on `s` (its normal fan is the common refinement
 //! of the two fans): each vertex is a fixed pair `(a_i, b_j)` at `(1 - s) a_i + s b_j`. A
-//! [`MorphShape`] finds those pairs once (the convex hull of the pairwise midpoints) and then
-//! gives the shape at any `s` by moving its vertices linearly: what a glTF morph target
-//! needs, and exact at every `s`. `B` is expressed in the source cell's rest frame (moved by
+//! [`MorphShape`] finds those pairs once (the convex hull of the pairwise midpoints). The
+//! Minkowski combination's volume can exceed both ends' (a flat cell blended with an upright
+//! one passes through a box), so the shape at `s` is that combination scaled about the blend
+//! of the two centroids until its volume is the linear blend of the two volumes: convex at
+//! every instant, its volume between the two, the same triangles throughout, exact at both
+//! ends (three fixed displacement vectors with per-frame weights give it exactly, see
+//! [`MorphShape::vertices_at`]). `B` is expressed in the source cell's rest frame (moved by
 //! the difference of the two centroids), so the body's recorded pose places the morphed shape
 //! where the target cell is.
 //!
@@ -45,7 +53,7 @@
 //! shape throughout (the simulation cannot swap them); morphing cells are attached, so they
 //! only meet props and released cells.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use serde::{Deserialize, Serialize};
 use tessera_core::settings::{SettingVisitor, Walk, choice_of};
 use tessera_core::{CellTracks, RigidPose, Tessellation};
@@ -78,6 +86,22 @@ pub enum Deficit {
     Leave,
 }
 
+/// How source cells are matched to target cells (serde: `"depth"`, `"spatial"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Matching {
+    /// The paper's: source cells from the outside in against target cells from the inside out
+    /// (default). The surface of one performance becomes the core of the other.
+    #[default]
+    Depth,
+    /// Spatial correspondence: both performances' template cells are aligned (each set of
+    /// centroids centred on its volume-weighted mean and scaled to unit spread along each
+    /// axis), then matched by recursive bisection (both sets halved along the widest axis of
+    /// what is left, in proportion to their counts, down to single cells), so that the head
+    /// becomes the head. Cells still start in depth order, from the outside in.
+    Spatial,
+}
+
 /// Settings of [`Morph`]. The serde form is the scene file's `kind = "morph"` table; missing
 /// keys keep their defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -100,6 +124,8 @@ pub struct MorphSettings {
     pub deficit: Deficit,
     /// The time curve of each cell (default smooth).
     pub easing: Easing,
+    /// Which source cell goes to which target cell (default depth, the paper's).
+    pub matching: Matching,
 }
 
 impl Default for MorphSettings {
@@ -113,6 +139,7 @@ impl Default for MorphSettings {
             surplus: Surplus::Share,
             deficit: Deficit::Duplicate,
             easing: Easing::Smooth,
+            matching: Matching::Depth,
         }
     }
 }
@@ -147,6 +174,8 @@ impl Walk for MorphSettings {
         choice_of(v, "deficit", &mut self.deficit, &deficit);
         let easing = [("linear", Easing::Linear), ("smooth", Easing::Smooth)];
         choice_of(v, "easing", &mut self.easing, &easing);
+        let matching = [("depth", Matching::Depth), ("spatial", Matching::Spatial)];
+        choice_of(v, "matching", &mut self.matching, &matching);
     }
 }
 
@@ -174,9 +203,128 @@ fn by_depth(tess: &Tessellation, deepest_first: bool) -> Vec<u32> {
     order
 }
 
+/// The matching `matching` of `source`'s cells to `target`'s (see [`Matching`] and the module
+/// docs), balanced when the counts differ. Entries are in morph order: source cells from the
+/// outside in.
+pub fn match_cells(
+    source: &Tessellation,
+    target: &Tessellation,
+    matching: Matching,
+    surplus: Surplus,
+    deficit: Deficit,
+) -> Vec<MatchPair> {
+    match matching {
+        Matching::Depth => match_by_depth(source, target, surplus, deficit),
+        Matching::Spatial => match_spatially(source, target, surplus, deficit),
+    }
+}
+
+/// Centroids centred on their volume-weighted mean and divided by their spread (standard
+/// deviation) along each axis: two performances of different sizes and places line up.
+fn normalised_centroids(tess: &Tessellation) -> Vec<DVec3> {
+    let total: f64 = tess.volumes.iter().sum();
+    let weight =
+        |i: usize| if total > 0.0 { tess.volumes[i] / total } else { 1.0 / tess.len() as f64 };
+    let mean: DVec3 = (0..tess.len()).map(|i| tess.centroids[i] * weight(i)).sum();
+    let var: DVec3 =
+        (0..tess.len()).map(|i| (tess.centroids[i] - mean).powf(2.0) * weight(i)).sum();
+    let spread = DVec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt());
+    let inv = DVec3::select(spread.cmpgt(DVec3::splat(1e-12)), spread.recip(), DVec3::ONE);
+    tess.centroids.iter().map(|&c| (c - mean) * inv).collect()
+}
+
+/// Recursive bisection of `s` (indices into `ps`) against `t` (into `pt`): both halved along
+/// the widest axis of their common box, `s` in proportion to `t`'s halves, down to one cell
+/// on one side. Pushes `(source, target)` pairs. Equal counts give a one-to-one matching;
+/// otherwise the larger side's cells share the smaller side's one each, never many-to-many
+/// (the split keeps `|s| >= |t|` in both halves when it held for the whole, and the reverse).
+fn bisect(ps: &[DVec3], pt: &[DVec3], s: &mut [u32], t: &mut [u32], out: &mut Vec<(u32, u32)>) {
+    if s.is_empty() || t.is_empty() {
+        return;
+    }
+    if t.len() == 1 {
+        out.extend(s.iter().map(|&a| (a, t[0])));
+        return;
+    }
+    if s.len() == 1 {
+        out.extend(t.iter().map(|&b| (s[0], b)));
+        return;
+    }
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for p in s.iter().map(|&i| ps[i as usize]).chain(t.iter().map(|&i| pt[i as usize])) {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    let ext = hi - lo;
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
+    let key = |p: DVec3, i: u32| (p[axis], i);
+    let nt = t.len() / 2;
+    let ns = ((s.len() * nt + t.len() / 2) / t.len()).clamp(1, s.len() - 1);
+    let cmp = |pa: (f64, u32), pb: (f64, u32)| pa.0.total_cmp(&pb.0).then(pa.1.cmp(&pb.1));
+    s.select_nth_unstable_by(ns, |&a, &b| cmp(key(ps[a as usize], a), key(ps[b as usize], b)));
+    t.select_nth_unstable_by(nt, |&a, &b| cmp(key(pt[a as usize], a), key(pt[b as usize], b)));
+    let (s0, s1) = s.split_at_mut(ns);
+    let (t0, t1) = t.split_at_mut(nt);
+    bisect(ps, pt, s0, t0, out);
+    bisect(ps, pt, s1, t1, out);
+}
+
+/// [`Matching::Spatial`]: pairs by [`bisect`] on normalised centroids, in morph order (source
+/// depth ascending; a source cell's several targets, or a target's several sources, in the
+/// target's depth order, deepest first), then flagged as copies or vanishing as the settings
+/// say.
+fn match_spatially(
+    source: &Tessellation,
+    target: &Tessellation,
+    surplus: Surplus,
+    deficit: Deficit,
+) -> Vec<MatchPair> {
+    let (ns, nt) = (source.len(), target.len());
+    if ns == 0 || nt == 0 {
+        return Vec::new();
+    }
+    let (ps, pt) = (normalised_centroids(source), normalised_centroids(target));
+    let mut s: Vec<u32> = (0..ns as u32).collect();
+    let mut t: Vec<u32> = (0..nt as u32).collect();
+    let mut pairs = Vec::with_capacity(ns.max(nt));
+    bisect(&ps, &pt, &mut s, &mut t, &mut pairs);
+    let depth_s = |i: u32| source.depth[i as usize];
+    let depth_t = |i: u32| target.depth[i as usize];
+    pairs.sort_by(|&(a, b), &(c, d)| {
+        depth_s(a)
+            .total_cmp(&depth_s(c))
+            .then(a.cmp(&c))
+            .then(depth_t(d).total_cmp(&depth_t(b)))
+            .then(b.cmp(&d))
+    });
+    let mut seen_source = vec![false; ns];
+    let mut seen_target = vec![false; nt];
+    let mut out = Vec::with_capacity(pairs.len());
+    for (a, b) in pairs {
+        let first_source = !std::mem::replace(&mut seen_source[a as usize], true);
+        let first_target = !std::mem::replace(&mut seen_target[b as usize], true);
+        if !first_source && deficit == Deficit::Leave {
+            continue;
+        }
+        out.push(MatchPair {
+            source: a,
+            target: b,
+            copy: !first_source,
+            vanish: !first_target && surplus == Surplus::Vanish,
+        });
+    }
+    out
+}
+
 /// The paper's matching (module docs): source outside-in against target inside-out, balanced
 /// when the counts differ. Entries are in morph order.
-pub fn match_cells(
+fn match_by_depth(
     source: &Tessellation,
     target: &Tessellation,
     surplus: Surplus,
@@ -358,6 +506,7 @@ impl Effect for Morph {
         let pairs = match_cells(
             ctx.tessellation,
             &self.target,
+            self.settings.matching,
             self.settings.surplus,
             self.settings.deficit,
         );
@@ -525,22 +674,145 @@ mod tests {
             let all: Vec<DVec3> =
                 a.iter().flat_map(|&p| b.iter().map(move |&q| p * (1.0 - s) + q * s)).collect();
             let exact = hull_volume(&all);
-            let got = m.volume_at(s);
+            let raw = m.minkowski_at(s);
+            let got = hull_volume(&raw);
             assert!((got - exact).abs() < 1e-10 * exact, "s {s}: {got} vs {exact}");
-            // Every vertex of the blend is on the exact hull's boundary and every triangle faces
-            // out (positive volume against the blend's centroid).
-            let v = m.vertices_at(s);
-            let c = v.iter().sum::<DVec3>() / v.len() as f64;
-            for t in &m.triangles {
-                let (p, q, r) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-                assert!((p - c).dot((q - c).cross(r - c)) > -1e-12);
-            }
+            assert_eq!(hull_vertex_count(&raw), raw.len(), "every vertex is a hull vertex");
+            assert_convex(&m, s);
         }
-        // Shrinking to a point scales the shape about it.
+        // Shrinking to a point: the shape stays itself, scaled about its centroid, its volume
+        // going linearly to nothing.
         let to_point = MorphShape::new(&a, &[DVec3::ZERO]).unwrap();
         let v0 = to_point.volume_at(0.0);
-        assert!((to_point.volume_at(0.5) - v0 / 8.0).abs() < 1e-12);
+        assert!((to_point.volume_at(0.5) - v0 / 2.0).abs() < 1e-12);
         assert!(to_point.volume_at(1.0).abs() < 1e-15);
+    }
+
+    fn hull_vertex_count(points: &[DVec3]) -> usize {
+        let hull = convex_hull(points).unwrap();
+        let mut used: Vec<u32> = hull.triangles.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        used.len()
+    }
+
+    /// Every vertex of the shape at `s` lies on the boundary of the shape's convex hull (so the
+    /// shape is that hull: convex; at the ends vertices coincide), and every triangle faces
+    /// outward.
+    fn assert_convex(m: &MorphShape, s: f64) {
+        let v = m.vertices_at(s);
+        if s > 0.0 && s < 1.0 {
+            assert_eq!(hull_vertex_count(&v), v.len(), "s {s}: a vertex is inside the hull");
+        }
+        let volume = m.volume_at(s);
+        assert!((volume - hull_volume(&v)).abs() < 1e-9 * volume.abs().max(1e-12), "s {s}");
+        let c = v.iter().sum::<DVec3>() / v.len() as f64;
+        for t in &m.triangles {
+            let (p, q, r) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+            assert!((p - c).dot((q - c).cross(r - c)) > -1e-12, "s {s}: a triangle faces in");
+        }
+    }
+
+    #[test]
+    fn intermediate_shapes_are_convex_with_volumes_between_the_ends() {
+        // A flat plate into an upright one: their Minkowski blend passes through a box of
+        // about four times either volume.
+        let flat = random_convex(3, DVec3::ZERO, DVec3::new(0.5, 0.02, 0.5));
+        let upright = random_convex(4, DVec3::new(0.1, 0.0, 0.0), DVec3::new(0.02, 0.5, 0.5));
+        for (a, b) in [(&flat, &upright), (&upright, &flat)] {
+            let m = MorphShape::new(a, b).unwrap();
+            let (va, vb) = (hull_volume(a), hull_volume(b));
+            let raw = hull_volume(&m.minkowski_at(0.5));
+            assert!(raw > 2.0 * va.max(vb), "the raw blend is bigger: {raw} vs {va} {vb}");
+            let mut last = m.vertices_at(0.0);
+            for k in 0..=40 {
+                let s = k as f64 / 40.0;
+                let v = m.volume_at(s);
+                let (lo, hi) = (va.min(vb), va.max(vb));
+                assert!(v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9), "s {s}: {v}");
+                assert_convex(&m, s);
+                // No jump between neighbouring blends (a frame to the next).
+                let now = m.vertices_at(s);
+                let step =
+                    now.iter().zip(&last).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+                assert!(step < 0.1, "s {s}: a vertex jumps {step}");
+                last = now;
+            }
+            assert!(m.vertices_at(1.0).iter().zip(&m.to).all(|(p, q)| (*p - *q).length() < 1e-12));
+        }
+    }
+
+    fn block(seed: u64, lo: DVec3, hi: DVec3, size: f64) -> Tessellation {
+        tessera_sim::synthetic::block(lo, hi, size, 0.1, seed)
+    }
+
+    #[test]
+    fn spatial_matching_is_one_to_one_and_keeps_places() {
+        // The same block, moved and scaled: the spatial matching finds each cell's own place.
+        let a = block(5, DVec3::ZERO, DVec3::new(0.4, 0.2, 0.3), 0.05);
+        let mut b = a.clone();
+        for c in &mut b.centroids {
+            *c = *c * 1.7 + DVec3::new(3.0, -1.0, 0.5);
+        }
+        let m = match_cells(&a, &b, Matching::Spatial, Surplus::Share, Deficit::Duplicate);
+        assert_eq!(m.len(), a.len());
+        let mut t: Vec<u32> = m.iter().map(|p| p.target).collect();
+        t.sort_unstable();
+        assert_eq!(t, (0..a.len() as u32).collect::<Vec<_>>(), "one-to-one");
+        let same = m.iter().filter(|p| p.source == p.target).count();
+        assert!(same * 10 >= a.len() * 9, "{same} of {} cells keep their place", a.len());
+        assert!(m.iter().all(|p| !p.copy && !p.vanish));
+        // Another tessellation of the same box: matched cells lie close in normalised
+        // coordinates, much closer than under the depth matching.
+        let c = block(6, DVec3::ZERO, DVec3::new(0.4, 0.2, 0.3), 0.05);
+        let (pa, pc) = (normalised_centroids(&a), normalised_centroids(&c));
+        let mean = |m: &[MatchPair]| {
+            m.iter().map(|p| (pa[p.source as usize] - pc[p.target as usize]).length()).sum::<f64>()
+                / m.len() as f64
+        };
+        let spatial = match_cells(&a, &c, Matching::Spatial, Surplus::Share, Deficit::Duplicate);
+        let depth = match_cells(&a, &c, Matching::Depth, Surplus::Share, Deficit::Duplicate);
+        let (ms, md) = (mean(&spatial), mean(&depth));
+        assert!(ms < 0.25 * md, "spatial {ms}, depth {md}");
+        // Both start in depth order, from the outside in.
+        for m in [&spatial, &depth] {
+            assert!(
+                m.windows(2)
+                    .all(|w| a.depth[w[0].source as usize] <= a.depth[w[1].source as usize])
+            );
+        }
+    }
+
+    #[test]
+    fn spatial_matching_balances_different_counts() {
+        let small = block(7, DVec3::ZERO, DVec3::splat(0.2), 0.05);
+        let big = block(8, DVec3::ZERO, DVec3::new(0.3, 0.2, 0.25), 0.05);
+        let (ns, nb) = (small.len(), big.len());
+        assert!(ns < nb);
+        // More targets: every target cell filled once, each source cell by itself once.
+        let m = match_cells(&small, &big, Matching::Spatial, Surplus::Share, Deficit::Duplicate);
+        let mut t: Vec<u32> = m.iter().map(|p| p.target).collect();
+        t.sort_unstable();
+        assert_eq!(t, (0..nb as u32).collect::<Vec<_>>());
+        let mut own: Vec<u32> = m.iter().filter(|p| !p.copy).map(|p| p.source).collect();
+        own.sort_unstable();
+        assert_eq!(own, (0..ns as u32).collect::<Vec<_>>());
+        let m = match_cells(&small, &big, Matching::Spatial, Surplus::Share, Deficit::Leave);
+        assert_eq!(m.len(), ns);
+        assert!(m.iter().all(|p| !p.copy));
+        // More sources: each source once, each target at least once and solid once.
+        for surplus in [Surplus::Share, Surplus::Vanish] {
+            let m = match_cells(&big, &small, Matching::Spatial, surplus, Deficit::Duplicate);
+            let mut s: Vec<u32> = m.iter().map(|p| p.source).collect();
+            s.sort_unstable();
+            assert_eq!(s, (0..nb as u32).collect::<Vec<_>>());
+            let mut solid: Vec<u32> = m.iter().filter(|p| !p.vanish).map(|p| p.target).collect();
+            solid.sort_unstable();
+            solid.dedup();
+            assert_eq!(solid.len(), ns);
+            let vanish = m.iter().filter(|p| p.vanish).count();
+            assert_eq!(vanish, if surplus == Surplus::Vanish { nb - ns } else { 0 });
+        }
     }
 
     #[test]
@@ -551,7 +823,7 @@ mod tests {
         let (ns, nb) = (small.len(), big.len());
         assert!(ns < nb);
         // More target cells: copies fill every target cell once.
-        let m = match_cells(&small, &big, Surplus::Share, Deficit::Duplicate);
+        let m = match_cells(&small, &big, Matching::Depth, Surplus::Share, Deficit::Duplicate);
         assert_eq!(m.len(), nb);
         let mut targets: Vec<u32> = m.iter().map(|p| p.target).collect();
         targets.sort_unstable();
@@ -567,20 +839,20 @@ mod tests {
                 .all(|w| small.depth[w[0].source as usize] <= small.depth[w[1].source as usize])
         );
         // Leaving the deficit: one entry per source cell, distinct targets.
-        let m = match_cells(&small, &big, Surplus::Share, Deficit::Leave);
+        let m = match_cells(&small, &big, Matching::Depth, Surplus::Share, Deficit::Leave);
         assert_eq!(m.len(), ns);
         let mut t: Vec<u32> = m.iter().map(|p| p.target).collect();
         t.dedup();
         assert_eq!(t.len(), ns);
         // More source cells: shared, at most ceil(nb / ns) per target; or vanishing extras.
-        let m = match_cells(&big, &small, Surplus::Share, Deficit::Duplicate);
+        let m = match_cells(&big, &small, Matching::Depth, Surplus::Share, Deficit::Duplicate);
         assert_eq!(m.len(), nb);
         let mut count = vec![0; ns];
         for p in &m {
             count[p.target as usize] += 1;
         }
         assert!(count.iter().all(|&k| k >= 1 && k <= nb.div_ceil(ns)));
-        let m = match_cells(&big, &small, Surplus::Vanish, Deficit::Duplicate);
+        let m = match_cells(&big, &small, Matching::Depth, Surplus::Vanish, Deficit::Duplicate);
         assert_eq!(m.iter().filter(|p| !p.vanish).count(), ns);
     }
 }

@@ -134,6 +134,10 @@ pub struct MorphShape {
     /// Triangles, counter-clockwise seen from outside. At `s = 0` and `s = 1` some collapse
     /// (zero area); in between none does.
     pub triangles: Vec<[u32; 3]>,
+    /// The volumes of the two polyhedra (`s = 0`, `s = 1`), cubic metres.
+    pub end_volumes: [f64; 2],
+    /// The centroids of the two polyhedra (a single point's own position).
+    pub end_centroids: [DVec3; 2],
 }
 
 impl MorphShape {
@@ -165,12 +169,67 @@ impl MorphShape {
             }
             triangles.push(out);
         }
-        Some(MorphShape { from, to, triangles })
+        let mut shape = MorphShape {
+            from,
+            to,
+            triangles,
+            end_volumes: [0.0; 2],
+            end_centroids: [DVec3::ZERO; 2],
+        };
+        for (k, s) in [0.0, 1.0].into_iter().enumerate() {
+            let v = shape.minkowski_at(s);
+            let (volume, centroid) = volume_centroid(&v, &shape.triangles);
+            shape.end_volumes[k] = volume;
+            shape.end_centroids[k] = centroid;
+        }
+        Some(shape)
     }
 
-    /// Vertex positions at blend `s` (0 = the first polyhedron, 1 = the second).
-    pub fn vertices_at(&self, s: f64) -> Vec<DVec3> {
+    /// Vertex positions of the exact Minkowski combination `(1 - s) A + s B`. Its volume can
+    /// exceed both end volumes (a flat plate blended with an upright one passes through a
+    /// box); [`MorphShape::vertices_at`] scales it back.
+    pub fn minkowski_at(&self, s: f64) -> Vec<DVec3> {
         self.from.iter().zip(&self.to).map(|(&a, &b)| a * (1.0 - s) + b * s).collect()
+    }
+
+    /// The centre [`MorphShape::vertices_at`] scales about at blend `s`: the blend of the two
+    /// centroids, a point of the Minkowski combination.
+    pub fn centre_at(&self, s: f64) -> DVec3 {
+        self.end_centroids[0] * (1.0 - s) + self.end_centroids[1] * s
+    }
+
+    /// The volume the shape has at blend `s`: the linear blend of the two end volumes.
+    pub fn target_volume_at(&self, s: f64) -> f64 {
+        self.end_volumes[0] * (1.0 - s) + self.end_volumes[1] * s
+    }
+
+    /// The factor [`MorphShape::vertices_at`] scales the Minkowski combination by at blend
+    /// `s` (1 at both ends).
+    pub fn scale_at(&self, s: f64) -> f64 {
+        if s <= 0.0 || s >= 1.0 {
+            return 1.0;
+        }
+        let (raw, _) = volume_centroid(&self.minkowski_at(s), &self.triangles);
+        if raw > 1e-30 { (self.target_volume_at(s) / raw).cbrt() } else { 1.0 }
+    }
+
+    /// Vertex positions at blend `s` (0 = the first polyhedron, 1 = the second): the
+    /// Minkowski combination scaled about [`MorphShape::centre_at`] so that its volume is
+    /// [`MorphShape::target_volume_at`]. Convex (a scaled convex polyhedron), exact at both
+    /// ends, its volume moving linearly between the two; smooth in `s`, with the same
+    /// triangles throughout (nothing flickers between frames). Written in terms of fixed
+    /// vectors, it is `from + s (to - from) + (k - 1)(1 - s)(from - c0) + (k - 1) s (to - c1)`
+    /// with `k` the scale and `c0`, `c1` the end centroids: morph targets with per-frame
+    /// weights (the glTF export splits the last two by the sign of `k - 1`, so that no
+    /// weight is negative).
+    pub fn vertices_at(&self, s: f64) -> Vec<DVec3> {
+        let raw = self.minkowski_at(s);
+        let k = self.scale_at(s);
+        if k == 1.0 {
+            return raw;
+        }
+        let c = self.centre_at(s);
+        raw.into_iter().map(|v| c + (v - c) * k).collect()
     }
 
     /// The shape at blend `s` as a triangle mesh.
@@ -181,17 +240,27 @@ impl MorphShape {
         }
     }
 
-    /// Volume at blend `s`, cubic metres.
+    /// Volume at blend `s`, cubic metres (of [`MorphShape::vertices_at`]).
     pub fn volume_at(&self, s: f64) -> f64 {
-        let v = self.vertices_at(s);
-        let Some(&o) = v.first() else { return 0.0 };
-        self.triangles
-            .iter()
-            .map(|t| {
-                let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-                (a - o).dot((b - o).cross(c - o)) / 6.0
-            })
-            .sum()
+        volume_centroid(&self.vertices_at(s), &self.triangles).0
+    }
+}
+
+/// Volume and centroid of a closed triangle mesh (the vertices' mean where it has no volume).
+fn volume_centroid(v: &[DVec3], triangles: &[[u32; 3]]) -> (f64, DVec3) {
+    let Some(&o) = v.first() else { return (0.0, DVec3::ZERO) };
+    let (mut volume, mut moment) = (0.0, DVec3::ZERO);
+    for t in triangles {
+        let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+        let tet = (a - o).dot((b - o).cross(c - o)) / 6.0;
+        volume += tet;
+        moment += (o + a + b + c) * (tet / 4.0);
+    }
+    let scale = v.iter().fold(0.0f64, |m, p| m.max((*p - o).length()));
+    if volume.abs() > 1e-12 * scale.powi(3).max(1e-300) {
+        (volume, moment / volume)
+    } else {
+        (volume, v.iter().sum::<DVec3>() / v.len() as f64)
     }
 }
 

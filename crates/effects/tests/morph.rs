@@ -7,7 +7,9 @@
 mod common;
 
 use tessera_core::{CellState, CellTracks, RigidPose, Tessellation};
-use tessera_effects::{Deficit, EffectStack, Morph, MorphSettings, ShotOutput, Surplus, run_shot};
+use tessera_effects::{
+    Deficit, EffectStack, Matching, Morph, MorphSettings, ShotOutput, Surplus, run_shot,
+};
 use tessera_sim::glam::{DVec3, Quat, Vec3};
 use tessera_sim::{RunSettings, SimSettings, synthetic};
 
@@ -55,6 +57,12 @@ fn check(source: &Tessellation, target: &Tessellation, settings: &MorphSettings)
                 .length();
             assert!(d < 0.01 * size, "entry {e} moved {d} m before its start");
         }
+        // Halfway: a shape whose volume lies between the two cells'.
+        let mid = sched.polyhedron_at(b as u32, 0.5 * (start + sched.end[e]), source, target);
+        let vol = mid.unwrap().unwrap().signed_volume();
+        let (vs, vt) = (source.volumes[sc], if sched.vanish[e] { 0.0 } else { target.volumes[tc] });
+        let (lo, hi) = (vs.min(vt), vs.max(vt));
+        assert!(vol >= lo * (1.0 - 1e-4) && vol <= hi * (1.0 + 1e-4), "entry {e}: {vol}");
         // One step after its end: at the target cell's pose ...
         let f = frame_at(sched.end[e] + 1.0 / 60.0);
         let t = rec.stamps[f].time;
@@ -95,10 +103,12 @@ fn check(source: &Tessellation, target: &Tessellation, settings: &MorphSettings)
     }
     eprintln!(
         "{n} entries: after its end each is within {worst_pos:.1e} cells and {worst_rot:.1e} rad \
-         of its target pose; shape vertices within {worst_shape:.1e} cells"
+         of its target pose; shape vertices within {worst_shape:.1e} cells ({:.1e} m)",
+        worst_shape * size
     );
     assert!(worst_pos < 0.01 && worst_rot < 0.01, "{worst_pos} {worst_rot}");
-    assert!(worst_shape < 0.02, "{worst_shape}");
+    // Shape vertices within 1e-4 m of the target polyhedron's (the issue's bound).
+    assert!(worst_shape * size < 1e-4, "{worst_shape}");
     out
 }
 
@@ -148,4 +158,44 @@ fn fewer_source_cells_are_copied_to_fill_every_target() {
     let mut filled: Vec<u32> = sched.target_cell.clone();
     filled.sort_unstable();
     assert_eq!(filled, (0..target.len() as u32).collect::<Vec<_>>());
+}
+
+#[test]
+fn spatial_matching_morphs_each_cell_into_its_place_one_to_one() {
+    let lo = DVec3::new(-0.15, 0.5, -0.1);
+    let hi = DVec3::new(0.15, 0.8, 0.1);
+    let source = synthetic::block(lo, hi, 0.05, 0.1, 3);
+    // The same box elsewhere, twice as large, with other cells of the same count.
+    let target = synthetic::block(lo * 2.0, hi * 2.0, 0.1, 0.3, 9);
+    assert_eq!(source.len(), target.len());
+    for matching in [Matching::Spatial, Matching::Depth] {
+        let settings = MorphSettings { matching, ..settings() };
+        let out = check(&source, &target, &settings);
+        let sched = &out.outputs.morphs[0];
+        let mut t: Vec<u32> = sched.target_cell.clone();
+        t.sort_unstable();
+        assert_eq!(t, (0..target.len() as u32).collect::<Vec<_>>(), "{matching:?}: one-to-one");
+        let mut s: Vec<u32> = sched.source_cell.clone();
+        s.sort_unstable();
+        assert_eq!(s, (0..source.len() as u32).collect::<Vec<_>>(), "{matching:?}");
+        // Starts follow the source's depth, outside in.
+        let sd: Vec<f64> = sched.source_cell.iter().map(|&c| source.depth[c as usize]).collect();
+        assert!(sd.windows(2).all(|w| w[0] <= w[1]), "{matching:?}");
+        if matching == Matching::Spatial {
+            // The top of the source becomes the top of the target.
+            let (sy, ty) = (source.centroids.iter(), target.centroids.iter());
+            let top_s = sy.map(|c| c.y).fold(f64::MIN, f64::max);
+            let top_t = ty.map(|c| c.y).fold(f64::MIN, f64::max);
+            let mut ups = 0;
+            let mut tops = 0;
+            for e in 0..sched.len() {
+                let (sc, tc) = (sched.source_cell[e] as usize, sched.target_cell[e] as usize);
+                if source.centroids[sc].y > top_s - 0.06 {
+                    tops += 1;
+                    ups += usize::from(target.centroids[tc].y > top_t - 0.2);
+                }
+            }
+            assert!(tops > 0 && ups * 10 >= tops * 9, "{ups} of {tops} top cells stay on top");
+        }
+    }
 }

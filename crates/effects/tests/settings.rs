@@ -14,8 +14,8 @@ use tessera_core::settings::{KeyList, SettingVisitor, Walk};
 use tessera_effects::{
     Deficit, DistortionField, DistortionSettings, DistortionSpace, Easing, EffectError,
     EffectSettings, ErosionSettings, GhostErosion, GlueSettings, GravityPullSettings, HeatSettings,
-    HeatWeighting, MorphSettings, PersistenceSettings, ReassemblyOrder, ReassemblySettings, Region,
-    RegionFrame, RuptureSettings, Selection, Surplus,
+    HeatWeighting, Matching, MorphSettings, PersistenceSettings, ReassemblyOrder,
+    ReassemblySettings, Region, RegionFrame, RuptureSettings, Selection, Surplus,
 };
 
 /// Every effect kind with its default settings.
@@ -128,6 +128,7 @@ fn changed() -> Vec<EffectSettings> {
             surplus: Surplus::Vanish,
             deficit: Deficit::Leave,
             easing: Easing::Linear,
+            matching: Matching::Spatial,
         }),
     ];
     for weighting in [HeatWeighting::Combinatorial, HeatWeighting::FacetArea] {
