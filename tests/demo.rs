@@ -8,7 +8,6 @@
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use tessera_core::{CellState, SimRecording};
 use tessera_effects::{EffectSettings, ErosionSettings, RuptureSettings};
@@ -18,7 +17,7 @@ use tessera_pipeline::{
 };
 
 use tessera_test_support::clients::{
-    blender_check, expected_poses, houdini_points_check, three_js_check,
+    blender_check, check_usd, expected_poses, houdini_points_check, three_js_check, validate_gltf,
 };
 use tessera_test_support::files_under;
 use tessera_test_support::vat::Vat;
@@ -65,36 +64,6 @@ fn recording(scene: &Scene, report: &RunReport) -> SimRecording {
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn validate_gltf(path: &Path) -> serde_json::Value {
-    let script = root().join("tools/validators/validate-gltf.mjs");
-    assert!(
-        root().join("tools/validators/node_modules/gltf-validator").is_dir(),
-        "the Khronos glTF validator is not installed: run `npm ci` in tools/validators"
-    );
-    let out = Command::new("node").arg(&script).arg(path).output().expect("node");
-    let report: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| {
-            panic!("no validator report ({e}): {}", String::from_utf8_lossy(&out.stderr))
-        });
-    report
-}
-
-fn check_usd(path: &Path, prims: usize, samples: usize) -> serde_json::Value {
-    let out = Command::new("python3")
-        .arg(root().join("tools/validators/check_usd.py"))
-        .arg(path)
-        .arg(prims.to_string())
-        .arg(samples.to_string())
-        .output()
-        .expect("python3");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_ne!(out.status.code(), Some(2), "usd-core could not run: {stderr}");
-    let report: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap();
-    assert!(out.status.success(), "check_usd.py: {report:#}\n{stderr}");
-    report
 }
 
 /// Decodes every rest-mesh vertex at every frame as the Labs rigid shader does and returns

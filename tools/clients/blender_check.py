@@ -30,7 +30,10 @@ imported with the importer's DEFAULT options and timed; then the script checks t
 - the scene's frame rate (render.fps / render.fps_base) equals "fps";
 - the scene's frame range [frame_start, frame_end] covers the Blender frames of all samples;
 - at each sample, each cell object's world matrix, with the importer's axis conversion
-  undone, equals the expected pose within --tol-m metres and --tol-deg degrees.
+  undone, equals the expected pose within --tol-m metres and --tol-deg degrees;
+- for each entry of the optional "volumes" ([{"name", "sample", "volume"}]: a morphing
+  cell's shape), the cell's evaluated mesh at that sample (shape keys, mesh caches applied)
+  has that volume within a relative 1e-3.
 
 Where each sample lands in Blender, as Blender 5.2's importers do it (measured):
 
@@ -88,6 +91,7 @@ except ImportError as e:  # pragma: no cover - depends on the machine
     )
     sys.exit(2)
 
+VOLUME_TOL = 1e-3  # relative, for the optional volumes
 MAX_FAILURES = 10
 MAX_MISSING = 10
 # Tessera (Y up) to Blender (Z up): (x, y, z) -> (x, -z, y), a +90 degree rotation about X.
@@ -160,6 +164,10 @@ class Expected:
         self.hidden = {(str(h[0]), int(h[1])) for h in d.get("hidden", [])}
         self.released = {(str(r[0]), int(r[1])) for r in d.get("released", [])}
         self.has_states = "released" in d
+        # Optional: the volume of a cell's mesh at a sample (a morphing cell's shape).
+        self.volumes = [
+            (str(v["name"]), int(v["sample"]), float(v["volume"])) for v in d.get("volumes", [])
+        ]
 
 
 def fresh_scene():
@@ -412,6 +420,42 @@ def check_file(kind, path, exp, tol_m, tol_deg, manual):
             if problems:
                 bad_poses += 1
                 fail("%s: %s" % (where, "; ".join(problems)))
+    # Volumes: each listed cell's evaluated mesh (shape keys or mesh caches applied) at its
+    # sample's frame; volume does not change under the axis conversion or the pose.
+    worst_v = 0.0
+    checked_v = 0
+    for k, frame in enumerate(frames):
+        wanted = [(n, v) for n, s, v in exp.volumes if s == k]
+        if not wanted:
+            continue
+        whole = math.floor(frame + 1e-9)
+        sub = frame - whole
+        scene.frame_set(int(whole), subframe=sub if sub >= 1e-6 else 0.0)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        for name, want in wanted:
+            ob = bpy.data.objects.get(name)
+            mesh_ob = ob if ob is not None and ob.type == "MESH" else None
+            if mesh_ob is None and ob is not None:
+                mesh_ob = next((c for c in ob.children_recursive if c.type == "MESH"), None)
+            if mesh_ob is None:
+                fail("%s: no mesh object for its volume" % name)
+                continue
+            evaluated = mesh_ob.evaluated_get(depsgraph)
+            mesh = evaluated.to_mesh()
+            mesh.calc_loop_triangles()
+            v = 0.0
+            for tri in mesh.loop_triangles:
+                a, b, c = (mesh.vertices[i].co for i in tri.vertices)
+                v += a.dot(b.cross(c)) / 6.0
+            evaluated.to_mesh_clear()
+            rel = abs(v - want) / abs(want)
+            worst_v = max(worst_v, rel)
+            checked_v += 1
+            if not rel <= VOLUME_TOL:
+                fail("%s at sample %d: volume %.6g, expected %.6g" % (name, k, v, want))
+    if exp.volumes:
+        rep["volumes_checked"] = checked_v
+        rep["worst_volume_relative"] = worst_v
     rep["checked_samples"] = len(objects) * len(frames)
     rep["hidden_samples"] = hidden
     rep["bad_poses"] = bad_poses

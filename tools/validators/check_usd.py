@@ -7,7 +7,8 @@ of the same name under the default prim), that each cell's translate and orient 
 EXPECTED_SAMPLES time samples, that at every time code a hidden cell (visibility
 "invisible") has scale 0 and a shown one scale 1 or no scale op, that the mesh's
 primvars:tessera:attached (when written) is constant and agrees with tessera:attached at
-every time code, and that the stage metadata (time codes, up axis, metres per unit) is set. Prints one
+every time code, that every mesh's faces fit its points (at each time sample of a morphing
+cell's points), and that the stage metadata (time codes, up axis, metres per unit) is set. Prints one
 line of JSON with what it found. Exit status: 0 when every check passes, 1 when one fails,
 2 when USD is not installed or the file cannot be opened.
 """
@@ -43,6 +44,7 @@ def main() -> int:
     bad_samples = []
     hidden = 0
     with_primvar = 0
+    with_point_samples = 0
     for prim in cells:
         xf = UsdGeom.Xformable(prim)
         ops = {op.GetOpName(): op for op in xf.GetOrderedXformOps()}
@@ -80,9 +82,16 @@ def main() -> int:
         mesh = UsdGeom.Mesh(mesh_prim)
         counts = mesh.GetFaceVertexCountsAttr().Get()
         indices = mesh.GetFaceVertexIndicesAttr().Get()
-        points = mesh.GetPointsAttr().Get()
-        if not counts or sum(counts) != len(indices) or max(indices) >= len(points):
-            problems.append(f"{prim.GetName()}: inconsistent mesh")
+        points_attr = mesh.GetPointsAttr()
+        # A morphing cell's points are time-sampled: every sample must fit the faces.
+        sampled = points_attr.GetTimeSamples()
+        if sampled:
+            with_point_samples += 1
+        for t in sampled or [Usd.TimeCode.Default()]:
+            points = points_attr.Get(t)
+            if not counts or not points or sum(counts) != len(indices) or max(indices) >= len(points):
+                problems.append(f"{prim.GetName()}: inconsistent mesh at {t}")
+                break
     if bad_samples:
         problems.append(f"time samples differ from {want_samples}: {bad_samples[:5]}")
     if UsdGeom.GetStageUpAxis(stage) != UsdGeom.Tokens.y:
@@ -96,6 +105,7 @@ def main() -> int:
         "samples": want_samples if not bad_samples else None,
         "with_visibility_samples": hidden,
         "with_attached_primvar": with_primvar,
+        "with_point_samples": with_point_samples,
         "start": stage.GetStartTimeCode(),
         "end": stage.GetEndTimeCode(),
         "timeCodesPerSecond": stage.GetTimeCodesPerSecond(),

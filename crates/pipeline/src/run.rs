@@ -72,11 +72,14 @@ pub struct TrackedShot {
     pub tessellation: Tessellation,
     /// The tracks, with the cell patches and per-cell errors.
     pub tracks: TrackRecord,
+    /// A morph's target performance (`[target]`): its template tessellation and its tracks.
+    pub target: Option<(Tessellation, TrackRecord)>,
 }
 
 /// Runs a scene's capture, CVT and tracking stages (reusing the cache as [`run_scene`] does)
 /// and returns the template and its tracks, without simulating or exporting: what an
-/// interactive tool needs to simulate the shot itself.
+/// interactive tool needs to simulate the shot itself. A scene with a morph tracks its target
+/// performance too.
 ///
 /// # Errors
 /// As [`run_scene`]; `options.only` must be `None`, `Cvt` or `Track`, and `options.frames`
@@ -94,45 +97,62 @@ pub fn track_scene(
         ));
     }
     match run_stages(scene, options, true, progress)? {
-        (report, Some((tessellation, tracks))) => Ok(TrackedShot { report, tessellation, tracks }),
+        (report, Some((tessellation, tracks, target))) => {
+            Ok(TrackedShot { report, tessellation, tracks, target })
+        }
         (_, None) => Err(PipelineError::Options(
             "the run stopped before tracking (--only cvt): run the tracking too".into(),
         )),
     }
 }
 
+/// What [`run_stages`] returns after the tracking: the template, its tracks, and the morph
+/// target's.
+type Tracked = (Tessellation, TrackRecord, Option<(Tessellation, TrackRecord)>);
+
 /// The stages of [`run_scene`]; with `until_track`, returns after the tracking with the
-/// template and the tracks.
+/// template and the tracks. A morph's target performance is captured and tessellated after
+/// the first performance's CVT stage and tracked after its tracking (so the first
+/// performance's stage reports come first).
 fn run_stages(
     scene: &Scene,
     options: &RunOptions,
     until_track: bool,
     progress: ProgressFn<'_>,
-) -> Result<(RunReport, Option<(Tessellation, TrackRecord)>), PipelineError> {
-    let mut run = Run::new(scene, options, progress)?;
+) -> Result<(RunReport, Option<Tracked>), PipelineError> {
+    let target = stages::target::plan(scene, options)?;
+    let mut run = Run::new(scene, options, progress, target.as_ref().map(|t| t.keys))?;
     let only = options.only;
     stages::cvt::run(&mut run)?;
     if only == Some(Stage::Cvt) || (!run.shot.whole && !run.shot.export_chunk) {
+        if let Some(t) = &target {
+            stages::target::run(&mut run, t, false)?;
+        }
         let why = if run.shot.whole { "--only cvt" } else { "frame chunk" };
         run.skip(&[Stage::Track, Stage::Simulate, Stage::Export], why);
         return Ok((run.end(), None));
     }
     let template = stages::track::template(&mut run)?;
     let record = stages::track::run(&mut run, &template)?;
+    let morph = match &target {
+        Some(t) => stages::target::run(&mut run, t, true)?,
+        None => None,
+    };
     if until_track {
         run.skip(&[Stage::Simulate, Stage::Export], "stopped after tracking");
-        return Ok((run.end(), Some((template, record))));
+        return Ok((run.end(), Some((template, record, morph))));
     }
     if only == Some(Stage::Track) {
         run.skip(&[Stage::Simulate, Stage::Export], "--only track");
         return Ok((run.end(), None));
     }
-    let recording = stages::simulate::run(&mut run, &template, &record)?;
+    let morph_target = morph.as_ref().map(|(t, r)| (t, r));
+    let recording = stages::simulate::run(&mut run, &template, &record, morph_target)?;
     if only == Some(Stage::Simulate) {
         run.skip(&[Stage::Export], "--only simulate");
         return Ok((run.end(), None));
     }
-    stages::export::run(&mut run, &template, &record, &recording)?;
+    stages::export::run(&mut run, &template, &record, &recording, morph.as_ref().map(|m| &m.0))?;
     Ok((run.end(), None))
 }
 

@@ -79,6 +79,34 @@ use crate::PipelineError;
 
 mod migrate;
 
+/// Checks that table `table` (`input` or `target`) gives exactly one of `source` (a valid
+/// source, e.g. `example`) and `pattern` (a valid frame pattern).
+fn check_source_or_pattern(
+    table: &str,
+    source: &Option<String>,
+    pattern: &Option<String>,
+    example: &str,
+) -> Result<(), (Vec<Seg>, String)> {
+    let at = |k: &str| vec![key(table), key(k)];
+    match (source, pattern) {
+        (None, None) => {
+            let missing = if table == "input" { "missing input: " } else { "" };
+            Err((vec![key(table)], format!("{missing}give `source` (e.g. {example}) or `pattern`")))
+        }
+        (Some(_), Some(_)) => Err((at("pattern"), "give `source` or `pattern`, not both".into())),
+        (Some(s), None) => {
+            SourceSpec::parse(s).map(|_| ()).map_err(|e| (at("source"), e.to_string()))
+        }
+        (None, Some(p)) => tessera_io::FramePattern::parse(p)
+            .map(|_| ())
+            .map_err(|e| (at("pattern"), e.to_string())),
+    }
+}
+
+/// The error of a morph without a target performance.
+const NO_TARGET: &str = "a morph needs the performance to morph into: give a [target] table \
+                         with `source` (e.g. \"builtin:jumper\") or `pattern`";
+
 /// A whole scene. Build one with [`Scene::parse`] (or [`Scene::read`]); the fields are public
 /// so that a program can change a setting before running it.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -106,6 +134,32 @@ pub struct Scene {
     pub outputs: OutputsSection,
     /// `[cache]`: where stage results are kept.
     pub cache: CacheSection,
+    /// `[target]`: the second performance a `morph` effect turns the first into (needed by a
+    /// morph, refused without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target: Option<TargetSection>,
+}
+
+/// `[target]`: the performance a morph goes to. It is captured over the shot's frames
+/// (`[input].frames`) with the scene's `[capture]`, `[cvt]` and `[tracking]` settings (its
+/// template frame its first), and cached like the first performance.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TargetSection {
+    /// An animated source, as `[input].source`: `builtin:jumper`, `FILE.glb#clip`, a
+    /// fixed-topology mesh sequence `seq/mesh_####.obj` (default none). Exactly one of
+    /// `source` and `pattern`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// Per-frame clouds or meshes, as `[input].pattern` (default none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pattern: Option<String>,
+    /// Frames per second of the target's capture (default: `[input].fps`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fps: Option<f64>,
+    /// The target's frame number at time 0 (default: `[input].origin_frame`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub origin_frame: Option<i64>,
 }
 
 /// `[input]`.
@@ -679,7 +733,68 @@ impl Scene {
                 ..OutputsSection::default()
             },
             cache: CacheSection::default(),
+            target: None,
         }
+    }
+
+    /// The scene of `assets/morph.toml`: the built-in runner, tracked as in the demo, morphing
+    /// into the built-in jumper, cell by cell from the outside in, from 1 s to 2.5 s.
+    pub fn morph(frames: &str, cells: usize, points: usize) -> Scene {
+        let mut scene = Scene::demo(frames, cells, points);
+        scene.props.clear();
+        scene.effects = vec![fx::EffectSettings::Morph(fx::MorphSettings {
+            start_time: 1.0,
+            spread: 1.0,
+            duration: 0.5,
+            ..fx::MorphSettings::default()
+        })];
+        scene.run.extra_time = 0.0;
+        scene.target = Some(TargetSection {
+            source: Some("builtin:jumper".into()),
+            ..TargetSection::default()
+        });
+        scene.outputs.dir = "out/morph".into();
+        scene.outputs.name = "morph".into();
+        scene
+    }
+
+    /// Whether an effect is a morph (the scene then needs a `[target]`).
+    pub fn has_morph(&self) -> bool {
+        self.effects.iter().any(|e| matches!(e, fx::EffectSettings::Morph(_)))
+    }
+
+    /// The scene that captures, tessellates and tracks the morph's target performance: this
+    /// scene with `[target]` as its input over the same frames, no props, no effects, its
+    /// template frame the first. `None` when no effect is a morph.
+    ///
+    /// # Errors
+    /// A morph without `[target]`, or a scene without input.
+    pub fn target_scene(&self) -> Result<Option<Scene>, PipelineError> {
+        if !self.has_morph() {
+            return Ok(None);
+        }
+        let input = self.input()?;
+        let Some(target) = &self.target else {
+            return Err(PipelineError::Scene {
+                file: "(scene)".into(),
+                line: 1,
+                key: "target".into(),
+                message: NO_TARGET.into(),
+            });
+        };
+        let mut scene = self.clone();
+        scene.input = Some(InputSection {
+            source: target.source.clone(),
+            pattern: target.pattern.clone(),
+            frames: input.frames.clone(),
+            fps: target.fps.unwrap_or(input.fps),
+            origin_frame: target.origin_frame.unwrap_or(input.origin_frame),
+        });
+        scene.props.clear();
+        scene.effects.clear();
+        scene.target = None;
+        scene.tracking.template_frame = None;
+        Ok(Some(scene))
     }
 
     /// The input section (a scene built in code may lack one: that is the error a file gets).
@@ -757,20 +872,16 @@ impl Scene {
     /// The effects' settings, in order.
     ///
     /// # Errors
-    /// An effect scene files cannot run yet (a morph: it needs a second tracked performance),
-    /// naming the effect's index and key.
+    /// A morph in a scene without `[target]` (the performance to morph into), naming the
+    /// effect's index and key.
     pub fn effect_settings(
         &self,
     ) -> Result<Vec<fx::EffectSettings>, (usize, &'static str, String)> {
         for (i, e) in self.effects.iter().enumerate() {
-            if let fx::EffectSettings::Morph(_) = e {
-                return Err((
-                    i,
-                    "kind",
-                    "`morph` is not available in scene files yet: it needs a second tracked \
-                     performance (use tessera-effects' Morph from code)"
-                        .into(),
-                ));
+            if let fx::EffectSettings::Morph(_) = e
+                && self.target.is_none()
+            {
+                return Err((i, "kind", NO_TARGET.into()));
             }
         }
         Ok(self.effects.clone())
@@ -833,8 +944,15 @@ impl Scene {
         let effects = self
             .effect_settings()
             .map_err(|(i, k, m)| (vec![key("effects"), Seg::Index(i), key(k)], m))?;
+        self.check_target()?;
         for (i, e) in effects.iter().enumerate() {
-            if let Err(err) = e.build(None) {
+            // A morph is built with its target once that is tracked; its settings are checked
+            // here.
+            let checked = match e {
+                fx::EffectSettings::Morph(m) => m.validate().map(|_| ()),
+                _ => e.build(None).map(|_| ()),
+            };
+            if let Err(err) = checked {
                 let mut path = vec![key("effects"), Seg::Index(i)];
                 if let tessera_effects::EffectError::BadSetting { name, .. } = &err {
                     path = named(path, name);
@@ -875,6 +993,27 @@ impl Scene {
         Ok(())
     }
 
+    /// Checks `[target]`: one of `source` and `pattern`, a rate, and a morph to use it.
+    fn check_target(&self) -> Result<(), (Vec<Seg>, String)> {
+        let Some(t) = &self.target else { return Ok(()) };
+        let at = |k: &str| vec![key("target"), key(k)];
+        if !self.has_morph() {
+            return Err((
+                vec![key("target")],
+                "`[target]` is the performance a morph turns into, but no effect has \
+                 kind = \"morph\""
+                    .into(),
+            ));
+        }
+        check_source_or_pattern("target", &t.source, &t.pattern, "\"builtin:jumper\"")?;
+        if let Some(fps) = t.fps
+            && !(fps.is_finite() && fps > 0.0 && fps <= 10_000.0)
+        {
+            return Err((at("fps"), format!("{fps}: must be in (0, 10000] frames per second")));
+        }
+        Ok(())
+    }
+
     /// Checks `[input]` and returns the shot's frames.
     fn check_input(&self) -> Result<Vec<i64>, (Vec<Seg>, String)> {
         let Some(input) = &self.input else {
@@ -886,23 +1025,7 @@ impl Scene {
             ));
         };
         let at = |k: &str| vec![key("input"), key(k)];
-        match (&input.source, &input.pattern) {
-            (None, None) => {
-                return Err((
-                    vec![key("input")],
-                    "missing input: give `source` (e.g. \"builtin:runner\") or `pattern`".into(),
-                ));
-            }
-            (Some(_), Some(_)) => {
-                return Err((at("pattern"), "give `source` or `pattern`, not both".into()));
-            }
-            (Some(s), None) => {
-                SourceSpec::parse(s).map_err(|e| (at("source"), e.to_string()))?;
-            }
-            (None, Some(p)) => {
-                tessera_io::FramePattern::parse(p).map_err(|e| (at("pattern"), e.to_string()))?;
-            }
-        }
+        check_source_or_pattern("input", &input.source, &input.pattern, "\"builtin:runner\"")?;
         let frames = self.frames().map_err(|e| (at("frames"), scene_message(e)))?;
         if frames.len() < 2 {
             return Err((at("frames"), "a shot needs at least 2 frames".into()));
@@ -1218,6 +1341,24 @@ mod tests {
         assert_eq!((line, key.as_str()), (5, "effects[0].kind"));
         let (line, key, m) = err(&format!("{GOOD}[[effects]]\nkind = \"morph\"\n"));
         assert_eq!((line, key.as_str()), (5, "effects[0].kind"), "{m}");
+        assert!(m.contains("[target]"), "{m}");
+        // A morph with its target parses; a target without a morph, or with two inputs, not.
+        let morph = format!("{GOOD}[[effects]]\nkind = \"morph\"\n");
+        let with_target = format!("{morph}[target]\nsource = \"builtin:jumper\"\n");
+        let scene = Scene::parse(&with_target, "t.toml").unwrap();
+        let target = scene.target_scene().unwrap().unwrap();
+        let input = target.input().unwrap();
+        assert_eq!(input.source.as_deref(), Some("builtin:jumper"));
+        assert_eq!(input.frames, scene.input().unwrap().frames);
+        assert!(target.effects.is_empty() && target.target.is_none());
+        let (line, key, m) = err(&format!("{GOOD}[target]\nsource = \"builtin:jumper\"\n"));
+        assert_eq!((line, key.as_str()), (4, "target"), "{m}");
+        let (_, key, m) = err(&format!("{with_target}pattern = \"f.####.ply\"\n"));
+        assert_eq!(key, "target.pattern", "{m}");
+        let (_, key, m) = err(&format!("{morph}[target]\nsource = \"builtin:flyer\"\n"));
+        assert_eq!(key, "target.source", "{m}");
+        let (_, key, m) = err(&format!("{with_target}fps = -2\n"));
+        assert_eq!(key, "target.fps", "{m}");
         let (line, key, m) = err(&format!(
             "{GOOD}[[effects]]\nkind = \"rupture\"\nglue = {{ enabled = true, carry = 2.0 }}\n"
         ));

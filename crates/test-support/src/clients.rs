@@ -1,6 +1,7 @@
 //! The programs users open tessera's exports in, driven from the tests: three.js (Node),
 //! Blender (its Python module), and a reader of Houdini's JSON geometry, each through a script
-//! under `tools/clients/` that prints a JSON report. The expected poses come from the
+//! under `tools/clients/` that prints a JSON report; and the validators under
+//! `tools/validators/` (the Khronos glTF validator, Pixar's usd-core). The expected poses come from the
 //! recording, in the format those scripts read. Test code: a client that cannot run panics,
 //! except Blender, which needs CPython 3.13 and is skipped with a printed reason without it.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
@@ -101,6 +102,41 @@ pub fn three_js_check(glb: &Path, expected: &Path) -> serde_json::Value {
         serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim())
             .unwrap_or_else(|e| panic!("three_check.mjs gave no report ({e}): {stderr}"));
     assert!(out.status.success(), "three.js plays the glb wrong: {report:#}\n{stderr}");
+    report
+}
+
+/// The Khronos glTF validator's report on `path` (`tools/validators/validate-gltf.mjs`, which
+/// `scripts/test.sh` installs with `npm ci`). Panics when it is not installed or gives no
+/// report.
+pub fn validate_gltf(path: &Path) -> serde_json::Value {
+    let dir = repo_root().join("tools/validators");
+    assert!(
+        dir.join("node_modules/gltf-validator").is_dir(),
+        "the Khronos glTF validator is not installed: run `npm ci` in tools/validators"
+    );
+    let out =
+        Command::new("node").arg(dir.join("validate-gltf.mjs")).arg(path).output().expect("node");
+    serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(|e| {
+        panic!("no validator report ({e}): {}", String::from_utf8_lossy(&out.stderr))
+    })
+}
+
+/// `tools/validators/check_usd.py`'s report on `path` (Pixar's usd-core): `prims` cell prims
+/// with `samples` time samples each. Panics when usd-core cannot run or a check fails.
+pub fn check_usd(path: &Path, prims: usize, samples: usize) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(repo_root().join("tools/validators/check_usd.py"))
+        .arg(path)
+        .arg(prims.to_string())
+        .arg(samples.to_string())
+        .output()
+        .expect("python3");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(2), "usd-core could not run: {stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim())
+            .unwrap_or_else(|e| panic!("check_usd.py gave no report ({e}): {stderr}"));
+    assert!(out.status.success(), "check_usd.py: {report:#}\n{stderr}");
     report
 }
 

@@ -9,7 +9,8 @@
 //   {"fps": 60.0, "first_frame": 1, "last_frame": 80,
 //    "samples": [{"frame": 1, "time": 0.0}, ...],            time: glTF animation seconds
 //    "cells": [{"name": "cell_00012", "poses": [[tx,ty,tz,qx,qy,qz,qw], ...one per sample]}],
-//    "hidden": optional [["cell_00012", sample index], ...]}
+//    "hidden": optional [["cell_00012", sample index], ...],
+//    "volumes": optional [{"name": "cell_00012", "sample": sample index, "volume": m^3}, ...]}
 // A pose maps the cell's mesh-local points to world space in glTF's frame (metres, +Y up).
 //
 // The player: GLTFLoader.parse on the file's bytes, an AnimationMixer on the loaded scene,
@@ -23,7 +24,9 @@
 // time % duration: a sample exactly at the end then shows the pose at time 0.
 //
 // Checks: every name found; position within 1e-4 m and rotation within 0.01 degrees at each
-// sample, and unit world scale; for a listed hidden (cell, sample) the world scale is ~0 or
+// sample, and unit world scale; for a listed volume, the volume of the object's mesh as
+// three.js poses its vertices at that sample (Mesh.getVertexPosition: the morph targets at
+// the animated weights) within a relative 1e-3 of the expected one; for a listed hidden (cell, sample) the world scale is ~0 or
 // the object (or an ancestor) is invisible instead; clip.duration covers the last sample.
 // Prints one JSON report on stdout; exit 0 if all checks pass, 1 on any failure, 2 on a usage
 // or setup error (three not installed, unreadable files).
@@ -39,6 +42,7 @@ const ROTATION_TOL_DEG = 0.01;
 const SCALE_TOL = 1e-4; // visible cells: |world scale - 1|
 const HIDDEN_SCALE_TOL = 1e-6; // hidden cells: world scale below this
 const TIME_TOL_S = 1e-6; // f32 key times against decimal sample times
+const VOLUME_TOL = 1e-3; // relative
 const MAX_FAILURES = 10;
 const MAX_MISSING = 10;
 
@@ -117,7 +121,31 @@ function readExpected(path) {
     if (h[1] < 0 || h[1] >= exp.samples.length) die(`expected: hidden ${h} has no such sample`);
     hidden.add(`${h[0]}\u0000${h[1]}`);
   }
+  for (const v of exp.volumes ?? []) {
+    if (typeof v.name !== 'string' || !Number.isInteger(v.sample) || !Number.isFinite(v.volume)) {
+      die('expected: volumes entries must be {name, sample, volume}');
+    }
+    if (v.sample < 0 || v.sample >= exp.samples.length) die(`expected: volume of ${v.name} has no such sample`);
+  }
   return { exp, hidden };
+}
+
+/** The volume of `mesh`'s triangles with its vertices as three.js poses them now (morph
+ * targets at their current influences), in the mesh's own frame. */
+function meshVolume(THREE, mesh) {
+  const geometry = mesh.geometry;
+  const index = geometry.index;
+  const count = index ? index.count : geometry.attributes.position.count;
+  const at = (k) => (index ? index.getX(k) : k);
+  const [a, b, c] = [new THREE.Vector3(), new THREE.Vector3(), new THREE.Vector3()];
+  let volume = 0;
+  for (let k = 0; k + 2 < count; k += 3) {
+    mesh.getVertexPosition(at(k), a);
+    mesh.getVertexPosition(at(k + 1), b);
+    mesh.getVertexPosition(at(k + 2), c);
+    volume += a.dot(b.cross(c)) / 6;
+  }
+  return volume;
 }
 
 function loadGltf(GLTFLoader, bytes) {
@@ -309,6 +337,36 @@ async function main() {
         if (bad.length) poseFail(`${cell.name} ${where}: ${bad.join('; ')}`);
       });
     });
+    // Volumes: the mesh of each listed object at its sample, morph targets applied.
+    let worstVolume = 0;
+    let volumesChecked = 0;
+    const bySample = new Map();
+    for (const v of exp.volumes ?? []) {
+      if (!bySample.has(v.sample)) bySample.set(v.sample, []);
+      bySample.get(v.sample).push(v);
+    }
+    for (const [si, list] of bySample) {
+      if (action && args.loop === 'once') action.reset();
+      mixer.setTime(exp.samples[si].time);
+      scene.updateMatrixWorld(true);
+      for (const v of list) {
+        let mesh = null;
+        scene.getObjectByName(v.name)?.traverse((o) => {
+          if (!mesh && o.isMesh) mesh = o;
+        });
+        if (!mesh) {
+          fail(`${v.name}: no mesh for its volume`);
+          continue;
+        }
+        const got = meshVolume(THREE, mesh);
+        const rel = Math.abs(got - v.volume) / Math.abs(v.volume);
+        worstVolume = worst(worstVolume, rel);
+        volumesChecked++;
+        if (!(rel <= VOLUME_TOL)) fail(`${v.name} sample ${si}: volume ${got}, expected ${v.volume}`);
+      }
+    }
+    report.volumes_checked = volumesChecked;
+    report.worst_volume_relative = Number.isNaN(worstVolume) ? 'NaN' : worstVolume;
     poseFailureCount = poseFailures;
     report.worst_position_m = Number.isNaN(worstPos) ? 'NaN' : worstPos;
     report.worst_rotation_deg = Number.isNaN(worstRot) ? 'NaN' : worstRot;

@@ -80,6 +80,14 @@ pub enum ExportError {
         /// What is wrong.
         reason: String,
     },
+    /// A morph's shape cannot be built (a cell of either performance spans no volume).
+    #[error("morph entry {entry} cannot be shaped: {reason}")]
+    BadMorph {
+        /// The entry of the morph's schedule.
+        entry: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A recorded pose is NaN or infinite. The simulation blew up at that frame: fix the
     /// simulation settings or export a frame range before it.
     #[error("body {body} has a non-finite pose at frame {frame} ({value})")]

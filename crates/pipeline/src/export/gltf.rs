@@ -20,7 +20,10 @@
 //!   "hidden"}` where `attached` and `hidden` are inclusive runs `[first, last]` of frame
 //!   numbers during which the state holds, and `released_*` the first exported frame at which
 //!   the body is not attached (`null` if it stays attached);
-//! - the scene's `extras`: `{"fps", "frames"}` with the exported frame numbers.
+//! - the scene's `extras`: `{"fps", "frames"}` with the exported frame numbers;
+//! - in a morph (nodes layout), each morphing body's node has a mesh of its own with five
+//!   morph targets and a LINEAR `weights` channel that give its changing shape (see
+//!   [`push_morph_meshes`]); the skinned layout keeps every cell's own shape.
 //!
 //! Buffers are packed into the GLB `BIN` chunk, every view 4-byte aligned; POSITION accessors
 //! and the animation input carry `min`/`max` as the specification requires.
@@ -35,6 +38,7 @@ use tessera_core::CellState;
 use tessera_core::glam::DVec3;
 
 use super::common::{self, Checked, FlatMesh, body_names, flag_runs, release};
+use super::morph::BodyShapes;
 use super::{ExportError, ExportInput, ExportSummary, FrameRange, Progress};
 
 /// Settings of [`export_gltf`].
@@ -150,7 +154,10 @@ fn write_gltf_to(
     if settings.layout == GltfLayout::Skinned {
         return write_skinned(glb, &c, settings, &material_of_body, out, path, progress);
     }
-    let meshes = push_meshes(&mut glb, &c, settings, &material_of_body);
+    let shapes = BodyShapes::new(c.tess, input.morph.as_ref(), c.bodies)?;
+    let rigid: Vec<bool> = (0..c.bodies).map(|b| shapes.of(b).is_none()).collect();
+    let meshes = push_meshes(&mut glb, &c, settings, &material_of_body, &rigid);
+    let morphs = push_morph_meshes(&mut glb, &c, &shapes, &material_of_body);
     let keys = push_keys(&mut glb, &c, settings);
     let names = body_names(c.rec);
     let mut animation = new_animation();
@@ -159,9 +166,13 @@ fn write_gltf_to(
     for b in 0..c.bodies {
         let node = json::Index::<json::Node>::new(glb.root.nodes.len() as u32);
         children.push(node);
-        let mesh = meshes.mesh_of[&(c.cell(b), material_of_body[b])];
+        let morph = morphs.of_body.get(&b);
+        let mesh = morph.map_or_else(|| meshes.mesh_of[&(c.cell(b), material_of_body[b])], |m| m.0);
         glb.root.nodes.push(body_node(&c, settings, &keys, b, Some(mesh), names[b].clone())?);
         hidden_rank += keys.push_channels(&mut glb, &mut animation, node, b, hidden_rank);
+        if let Some(&(_, weights)) = morph {
+            push_weights_channel(&mut animation, keys.time_acc, weights, node);
+        }
         if let Some(p) = progress.as_mut()
             && (b % 256 == 255 || b + 1 == c.bodies)
         {
@@ -172,10 +183,194 @@ fn write_gltf_to(
         children,
         roots: Vec::new(),
         animation,
-        vertices: meshes.vertices,
-        triangles: meshes.triangles,
+        vertices: meshes.vertices + morphs.vertices,
+        triangles: meshes.triangles + morphs.triangles,
     };
     finish_file(glb, &c, done, out, path)
+}
+
+/// Morph targets of a morphing body's mesh ([`push_morph_meshes`]).
+const MORPH_TARGETS: usize = 5;
+
+/// The morphing bodies' meshes ([`push_morph_meshes`]).
+struct MorphMeshes {
+    /// Per morphing body: its mesh and the accessor of its weights (five per frame).
+    of_body: HashMap<usize, (json::Index<json::Mesh>, json::Index<json::Accessor>)>,
+    vertices: usize,
+    triangles: usize,
+}
+
+/// A mesh of its own for every morphing body: its morph shape's triangles, positions at the
+/// start (its cell, relative to the cell's rest centroid), no normals (glTF readers then
+/// shade flat from the positions, which is right for every blend), and five morph targets
+/// whose weights give the shape exactly at every frame (see tessera-effects'
+/// `MorphShape::vertices_at`; `s` is the blend, `k` the volume's scale, `c0`, `c1` the two
+/// cells' centroids): `to - from` weighted `s`; for `k < 1` `c0 - from` and `c1 - to`
+/// weighted `(1 - k)(1 - s)` and `(1 - k) s`; for `k > 1` `from - c0` and `to - c1` weighted
+/// `(k - 1)(1 - s)` and `(k - 1) s`. So no weight is negative: Blender 5.2's importer widens a
+/// shape key's slider range from the first key's weight only and clamps later keys to it
+/// (measured: three signed targets came out at the raw Minkowski volume there). Between
+/// frames the weights are interpolated linearly.
+fn push_morph_meshes(
+    glb: &mut GlbBuilder,
+    c: &Checked<'_>,
+    shapes: &BodyShapes,
+    material_of_body: &[usize],
+) -> MorphMeshes {
+    use json::accessor::{ComponentType, Type};
+    use json::buffer::Target;
+    use json::mesh::Semantic;
+    let bodies: Vec<usize> = (0..c.bodies).filter(|&b| shapes.of(b).is_some()).collect();
+    let mut out = MorphMeshes { of_body: HashMap::new(), vertices: 0, triangles: 0 };
+    if bodies.is_empty() {
+        return out;
+    }
+    // Every body's arrays, packed: base positions, the five targets, indices, weights.
+    let mut arrays: [Vec<f32>; 6] = Default::default();
+    let (mut indices, mut weights) = (Vec::new(), Vec::new());
+    let mut ranges = Vec::with_capacity(bodies.len());
+    for &b in &bodies {
+        let Some(m) = shapes.of(b) else { continue };
+        let shape = &m.shape;
+        let origin = c.centroid(b);
+        let [c0, c1] = shape.end_centroids;
+        let start = arrays[0].len() / 3;
+        for (&from, &to) in shape.from.iter().zip(&shape.to) {
+            let vectors = [from - origin, to - from, c0 - from, c1 - to, from - c0, to - c1];
+            for (array, v) in arrays.iter_mut().zip(vectors) {
+                array.extend_from_slice(&v.as_vec3().to_array());
+            }
+        }
+        let first_index = indices.len();
+        indices.extend(shape.triangles.iter().flatten().copied());
+        let first_weight = weights.len();
+        for &f in &c.frames {
+            let s = shapes.blend(b, c.time(f)).unwrap_or(0.0);
+            let k = shape.scale_at(s);
+            let (shrink, grow) = ((1.0 - k).max(0.0), (k - 1.0).max(0.0));
+            let w = [s, shrink * (1.0 - s), shrink * s, grow * (1.0 - s), grow * s];
+            weights.extend(w.map(|x| x as f32));
+        }
+        ranges.push((b, start, shape.from.len(), first_index, shape.triangles.len(), first_weight));
+    }
+    let views: Vec<json::Index<json::buffer::View>> = arrays
+        .iter()
+        .map(|a| glb.strided_view(&f32_bytes(a), Some(Target::ArrayBuffer), Some(12)))
+        .collect();
+    let mut index_bytes = Vec::with_capacity(indices.len() * 4);
+    for i in &indices {
+        index_bytes.extend_from_slice(&i.to_le_bytes());
+    }
+    let index_view = glb.view(&index_bytes, Some(Target::ElementArrayBuffer));
+    let weight_view = glb.view(&f32_bytes(&weights), None);
+    let names = body_names(c.rec);
+    for (b, start, count, first_index, triangles, first_weight) in ranges {
+        let bounds = |a: &[f32]| {
+            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+            for p in a[3 * start..3 * (start + count)].chunks_exact(3) {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            (serde_json::json!(lo), serde_json::json!(hi))
+        };
+        let vec3 = |glb: &mut GlbBuilder, k: usize| {
+            let (min, max) = bounds(&arrays[k]);
+            glb.accessor(Acc {
+                view: views[k],
+                offset: start * 12,
+                count,
+                component: ComponentType::F32,
+                kind: Type::Vec3,
+                min: Some(min),
+                max: Some(max),
+            })
+        };
+        let position = vec3(glb, 0);
+        let targets: Vec<json::mesh::MorphTarget> = (1..6)
+            .map(|k| json::mesh::MorphTarget {
+                positions: Some(vec3(glb, k)),
+                normals: None,
+                tangents: None,
+            })
+            .collect();
+        let index = glb.accessor(Acc {
+            view: index_view,
+            offset: first_index * 4,
+            count: triangles * 3,
+            component: ComponentType::U32,
+            kind: Type::Scalar,
+            min: None,
+            max: None,
+        });
+        let weight = glb.accessor(Acc {
+            view: weight_view,
+            offset: first_weight * 4,
+            count: c.frames.len() * MORPH_TARGETS,
+            component: ComponentType::F32,
+            kind: Type::Scalar,
+            min: None,
+            max: None,
+        });
+        let mesh = json::Index::new(glb.root.meshes.len() as u32);
+        glb.root.meshes.push(json::Mesh {
+            extensions: None,
+            extras: None,
+            name: Some(format!("{}_morph", names[b])),
+            primitives: vec![json::mesh::Primitive {
+                attributes: [(Valid(Semantic::Positions), position)].into_iter().collect(),
+                extensions: None,
+                extras: None,
+                indices: Some(index),
+                material: Some(json::Index::new(material_of_body[b] as u32)),
+                mode: Valid(json::mesh::Mode::Triangles),
+                targets: Some(targets),
+            }],
+            weights: Some(vec![0.0; MORPH_TARGETS]),
+        });
+        out.of_body.insert(b, (mesh, weight));
+        out.vertices += count;
+        out.triangles += triangles;
+    }
+    out
+}
+
+/// A morphing body's LINEAR weights channel ([`MORPH_TARGETS`] weights per key).
+fn push_weights_channel(
+    animation: &mut json::Animation,
+    times: json::Index<json::Accessor>,
+    output: json::Index<json::Accessor>,
+    node: json::Index<json::Node>,
+) {
+    use json::animation::{Interpolation, Property};
+    let path = Property::MorphTargetWeights;
+    push_channel(animation, times, output, node, path, Interpolation::Linear);
+}
+
+/// A sampler of `output` keyed at `times`, and the channel that drives `node`'s `path` with it.
+fn push_channel(
+    animation: &mut json::Animation,
+    times: json::Index<json::Accessor>,
+    output: json::Index<json::Accessor>,
+    node: json::Index<json::Node>,
+    path: json::animation::Property,
+    interpolation: json::animation::Interpolation,
+) {
+    let sampler = json::Index::new(animation.samplers.len() as u32);
+    animation.samplers.push(json::animation::Sampler {
+        extensions: None,
+        extras: None,
+        input: times,
+        interpolation: Valid(interpolation),
+        output,
+    });
+    animation.channels.push(json::animation::Channel {
+        sampler,
+        target: json::animation::Target { extensions: None, extras: None, node, path: Valid(path) },
+        extensions: None,
+        extras: None,
+    });
 }
 
 /// What a layout made: the children of the `cells` node, other root nodes, the animation, and
@@ -466,17 +661,21 @@ struct Meshes {
     triangles: usize,
 }
 
-/// Meshes: one per (cell, material) in order of first use by a body; the geometry once per
-/// cell, packed into shared views.
+/// Meshes: one per (cell, material) in order of first use by a body (of the bodies marked
+/// in `uses`); the geometry once per cell, packed into shared views.
 fn push_meshes(
     glb: &mut GlbBuilder,
     c: &Checked<'_>,
     settings: &GltfSettings,
     material_of_body: &[usize],
+    uses: &[bool],
 ) -> Meshes {
     let mut mesh_of: HashMap<(usize, usize), json::Index<json::Mesh>> = HashMap::new();
     let mut order: Vec<(usize, usize)> = Vec::new();
     for (b, &material) in material_of_body.iter().enumerate() {
+        if !uses[b] {
+            continue;
+        }
         let key = (c.cell(b), material);
         if let std::collections::hash_map::Entry::Vacant(e) = mesh_of.entry(key) {
             e.insert(json::Index::new(order.len() as u32));
@@ -594,25 +793,7 @@ impl Keys {
                 min: None,
                 max: None,
             });
-            let sampler = json::Index::new(animation.samplers.len() as u32);
-            animation.samplers.push(json::animation::Sampler {
-                extensions: None,
-                extras: None,
-                input: self.time_acc,
-                interpolation: Valid(interpolation),
-                output,
-            });
-            animation.channels.push(json::animation::Channel {
-                sampler,
-                target: json::animation::Target {
-                    extensions: None,
-                    extras: None,
-                    node,
-                    path: Valid(path),
-                },
-                extensions: None,
-                extras: None,
-            });
+            push_channel(animation, self.time_acc, output, node, path, interpolation);
         };
         let (t, r) = (self.translations, self.rotations);
         channel(t, b * nf * 12, Type::Vec3, Property::Translation, Interpolation::Linear);
@@ -793,6 +974,10 @@ impl GlbBuilder {
         use json::accessor::{ComponentType, Type};
         use json::buffer::Target;
         use json::mesh::Semantic;
+        if meshes.is_empty() {
+            // No view at all: glTF refuses empty ones (every body of a morph has its own mesh).
+            return Vec::new();
+        }
         let sets = meshes.first().map_or(0, |m| m.1.len());
         let (mut pos, mut nrm) = (Vec::new(), Vec::new());
         let mut uvs: Vec<Vec<u8>> = vec![Vec::new(); sets];

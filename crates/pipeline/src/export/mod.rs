@@ -28,6 +28,7 @@
 mod common;
 mod error;
 mod gltf;
+mod morph;
 mod points;
 mod sequence;
 mod usd;
@@ -40,6 +41,7 @@ use tessera_core::{SimRecording, Tessellation};
 pub use common::body_names;
 pub use error::ExportError;
 pub use gltf::{GltfLayout, GltfSettings, export_gltf, write_gltf};
+pub use morph::MorphShapes;
 pub use points::{PointsSettings, export_points};
 pub use sequence::{MeshFormat, MeshSequenceSettings, export_mesh_sequence};
 pub use usd::{UsdSettings, export_usd, write_usd};
@@ -58,12 +60,15 @@ pub struct ExportInput<'a> {
     pub recording: &'a SimRecording,
     /// Optional per-body attributes (colours).
     pub attributes: Option<&'a BodyAttributes>,
+    /// A morph's changing shapes (the per-frame meshes and the USD carry them; the glTF and
+    /// the VAT keep each body's cell).
+    pub morph: Option<MorphShapes<'a>>,
 }
 
 impl<'a> ExportInput<'a> {
     /// The input of a recording made on `tessellation`, without per-body attributes.
     pub fn new(tessellation: &'a Tessellation, recording: &'a SimRecording) -> Self {
-        ExportInput { tessellation, recording, attributes: None }
+        ExportInput { tessellation, recording, attributes: None, morph: None }
     }
 }
 

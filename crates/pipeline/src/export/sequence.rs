@@ -1,7 +1,9 @@
 //! Per-frame cell mesh sequences: one PLY or OBJ file per frame (`cells.0001.ply`, ...)
 //! holding every visible body's polyhedron posed at that frame.
 //!
-//! Faces are the cells' polygons (not triangulated), each body with its own vertices.
+//! Faces are the cells' polygons (not triangulated), each body with its own vertices. In a
+//! morph a body's faces are its morph shape's triangles from the frame its morph begins (the
+//! cell changing into its target cell, see tessera-effects' `MorphShape`).
 //!
 //! - PLY (binary little-endian by default, or ASCII): `element vertex` with `float x, y, z`;
 //!   `element face` with `list uchar int vertex_indices` (`list int int` if a face has more
@@ -20,9 +22,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use tessera_core::CellState;
-use tessera_core::glam::Vec3;
+use tessera_core::glam::{DVec3, Vec3};
 
 use super::common::{self, Checked, PerFrame, body_names};
+use super::morph::BodyShapes;
 use super::{ExportError, ExportInput, ExportSummary, FrameRange, Progress};
 
 /// File format of a mesh sequence.
@@ -83,38 +86,67 @@ pub fn export_mesh_sequence(
         extension,
         skip_existing: settings.skip_existing,
     };
+    let shapes = BodyShapes::new(c.tess, input.morph.as_ref(), c.bodies)?;
     common::per_frame(&c, &job, progress, |f, path, out| {
         let mut buf = Vec::with_capacity(1 << 20);
         let counts = match settings.format {
-            MeshFormat::Ply => ply_frame(&c, f, settings.ascii, &mut buf),
-            MeshFormat::Obj => obj_frame(&c, f, &names, &mut buf),
+            MeshFormat::Ply => ply_frame(&c, &shapes, f, settings.ascii, &mut buf),
+            MeshFormat::Obj => obj_frame(&c, &shapes, f, &names, &mut buf),
         };
         out.write_all(&buf).map_err(|e| ExportError::io(path, e))?;
         Ok(counts)
     })
 }
 
-/// Posed vertices of body `b` at frame `f`.
-fn posed<'a>(c: &'a Checked<'a>, f: usize, b: usize) -> impl Iterator<Item = Vec3> + 'a {
-    let pose = c.pose(f, b);
-    c.tess.polyhedra.cell(c.cell(b)).vertices.iter().map(move |v| pose.transform_point(v.as_vec3()))
+/// One body at one frame: its posed vertices and its faces (its cell's polygons, or its morph
+/// shape's triangles once its morph has begun).
+struct Geometry<'s> {
+    body: usize,
+    vertices: Vec<Vec3>,
+    faces: Vec<&'s [u32]>,
 }
 
-fn visible(c: &Checked<'_>, f: usize) -> Vec<usize> {
-    (0..c.bodies).filter(|&b| !c.state(f, b).contains(CellState::HIDDEN)).collect()
+/// The visible bodies' geometry at recorded frame `f`.
+fn geometry<'s>(c: &'s Checked<'s>, shapes: &'s BodyShapes, f: usize) -> Vec<Geometry<'s>> {
+    let t = c.time(f);
+    (0..c.bodies)
+        .filter(|&b| !c.state(f, b).contains(CellState::HIDDEN))
+        .map(|b| {
+            let pose = c.pose(f, b);
+            let place = |v: DVec3| pose.transform_point(v.as_vec3());
+            match (shapes.vertices_at(b, t), shapes.of(b)) {
+                (Some(v), Some(m)) => Geometry {
+                    body: b,
+                    vertices: v.into_iter().map(place).collect(),
+                    faces: m.shape.triangles.iter().map(|t| t.as_slice()).collect(),
+                },
+                _ => {
+                    let poly = c.tess.polyhedra.cell(c.cell(b));
+                    Geometry {
+                        body: b,
+                        vertices: poly.vertices.iter().map(|&v| place(v)).collect(),
+                        faces: poly.faces().filter(|f| f.len() >= 3).collect(),
+                    }
+                }
+            }
+        })
+        .collect()
 }
 
 /// Writes frame `f` as PLY into `out`; returns (vertices, faces).
-fn ply_frame(c: &Checked<'_>, f: usize, ascii: bool, out: &mut Vec<u8>) -> (usize, usize) {
-    let bodies = visible(c, f);
+fn ply_frame(
+    c: &Checked<'_>,
+    shapes: &BodyShapes,
+    f: usize,
+    ascii: bool,
+    out: &mut Vec<u8>,
+) -> (usize, usize) {
+    let bodies = geometry(c, shapes, f);
     let (mut nv, mut nf, mut max_corners) = (0usize, 0usize, 0usize);
-    for &b in &bodies {
-        let poly = c.tess.polyhedra.cell(c.cell(b));
-        nv += poly.vertices.len();
-        for face in poly.faces().filter(|f| f.len() >= 3) {
-            nf += 1;
-            max_corners = max_corners.max(face.len());
-        }
+    for g in &bodies {
+        nv += g.vertices.len();
+        nf += g.faces.len();
+        max_corners = g.faces.iter().fold(max_corners, |m, f| m.max(f.len()));
     }
     let wide = max_corners > 255;
     let mut h = String::new();
@@ -137,8 +169,8 @@ fn ply_frame(c: &Checked<'_>, f: usize, ascii: bool, out: &mut Vec<u8>) -> (usiz
     h.push_str("end_header\n");
     out.extend_from_slice(h.as_bytes());
     let mut line = String::new();
-    for &b in &bodies {
-        for p in posed(c, f, b) {
+    for g in &bodies {
+        for p in &g.vertices {
             if ascii {
                 line.clear();
                 common::push_f32(&mut line, p.x);
@@ -156,15 +188,15 @@ fn ply_frame(c: &Checked<'_>, f: usize, ascii: bool, out: &mut Vec<u8>) -> (usiz
         }
     }
     let mut base = 0u32;
-    for &b in &bodies {
+    for g in &bodies {
+        let b = g.body;
         let cell = c.cell(b);
-        let poly = c.tess.polyhedra.cell(cell);
         let rgb = c.colors.map(|cols| cols[b].map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8));
-        for face in poly.faces().filter(|f| f.len() >= 3) {
+        for face in &g.faces {
             if ascii {
                 line.clear();
                 let _ = write!(line, "{}", face.len());
-                for &k in face {
+                for &k in *face {
                     line.push(' ');
                     let _ = write!(line, "{}", base + k);
                 }
@@ -180,7 +212,7 @@ fn ply_frame(c: &Checked<'_>, f: usize, ascii: bool, out: &mut Vec<u8>) -> (usiz
                 } else {
                     out.push(face.len() as u8);
                 }
-                for &k in face {
+                for &k in *face {
                     out.extend_from_slice(&((base + k) as i32).to_le_bytes());
                 }
                 out.extend_from_slice(&(cell as i32).to_le_bytes());
@@ -190,23 +222,28 @@ fn ply_frame(c: &Checked<'_>, f: usize, ascii: bool, out: &mut Vec<u8>) -> (usiz
                 }
             }
         }
-        base += poly.vertices.len() as u32;
+        base += g.vertices.len() as u32;
     }
     (nv, nf)
 }
 
 /// Writes frame `f` as OBJ into `out`; returns (vertices, faces).
-fn obj_frame(c: &Checked<'_>, f: usize, names: &[String], out: &mut Vec<u8>) -> (usize, usize) {
+fn obj_frame(
+    c: &Checked<'_>,
+    shapes: &BodyShapes,
+    f: usize,
+    names: &[String],
+    out: &mut Vec<u8>,
+) -> (usize, usize) {
     let mut t = String::with_capacity(1 << 16);
     let _ = writeln!(t, "# tessera cells, frame {} time {}", c.number(f), c.time(f));
     let (mut nv, mut nf) = (0usize, 0usize);
     let mut base = 1usize;
-    for b in visible(c, f) {
+    for g in geometry(c, shapes, f) {
         t.push_str("o ");
-        t.push_str(&names[b]);
+        t.push_str(&names[g.body]);
         t.push('\n');
-        let mut count = 0;
-        for p in posed(c, f, b) {
+        for p in &g.vertices {
             t.push_str("v ");
             common::push_f32(&mut t, p.x);
             t.push(' ');
@@ -214,19 +251,18 @@ fn obj_frame(c: &Checked<'_>, f: usize, names: &[String], out: &mut Vec<u8>) -> 
             t.push(' ');
             common::push_f32(&mut t, p.z);
             t.push('\n');
-            count += 1;
         }
-        for face in c.tess.polyhedra.cell(c.cell(b)).faces().filter(|f| f.len() >= 3) {
+        for face in &g.faces {
             t.push('f');
-            for &k in face {
+            for &k in *face {
                 t.push(' ');
                 let _ = write!(t, "{}", base + k as usize);
             }
             t.push('\n');
             nf += 1;
         }
-        nv += count;
-        base += count;
+        nv += g.vertices.len();
+        base += g.vertices.len();
         if t.len() > 1 << 20 {
             out.extend_from_slice(t.as_bytes());
             t.clear();

@@ -23,7 +23,9 @@
 //!                                  triangulation), points relative to the rest centroid,
 //!                                  subdivisionScheme "none", primvars:displayColor when
 //!                                  colours are given, and primvars:tessera:attached (bool[1],
-//!                                  constant, samples where it changes)
+//!                                  constant, samples where it changes); a morphing
+//!                                  cell's Mesh has its morph shape's triangles and
+//!                                  time-sampled points (where its shape changes)
 //! ```
 //!
 //! Why the names and the extra channels, measured with Blender 5.2's USD importer and its
@@ -45,8 +47,10 @@ use std::path::Path;
 
 use rayon::prelude::*;
 use tessera_core::CellState;
+use tessera_core::glam::DVec3;
 
 use super::common::{self, Checked, body_names, push_f32_decimals};
+use super::morph::BodyShapes;
 use super::{ExportError, ExportInput, ExportSummary, FrameRange, Progress};
 
 /// Settings of [`export_usd`].
@@ -141,12 +145,15 @@ fn write_usd_to(
         c.bodies
     );
     put(out, &header)?;
+    let shapes = BodyShapes::new(c.tess, input.morph.as_ref(), c.bodies)?;
     let (mut vertices, mut faces) = (0usize, 0usize);
     const CHUNK: usize = 256;
     for start in (0..c.bodies).step_by(CHUNK) {
         let end = (start + CHUNK).min(c.bodies);
-        let blocks: Vec<(String, usize, usize)> =
-            (start..end).into_par_iter().map(|b| body_block(&c, settings, &names[b], b)).collect();
+        let blocks: Vec<(String, usize, usize)> = (start..end)
+            .into_par_iter()
+            .map(|b| body_block(&c, &shapes, settings, &names[b], b))
+            .collect();
         for (text, v, f) in blocks {
             put(out, &text)?;
             vertices += v;
@@ -184,7 +191,47 @@ fn changes(c: &Checked<'_>, b: usize, flag: CellState) -> Vec<(i64, bool)> {
 }
 
 /// The text of body `b`'s prims, with its vertex and face counts.
-fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String, usize, usize) {
+/// A mesh's points: static (`None`) or at a time code, relative to the rest centroid.
+type PointSamples = Vec<(Option<i64>, Vec<[f32; 3]>)>;
+
+/// The points of body `b`'s mesh relative to its rest centroid: one static set for a cell, or
+/// for a morphing body `(time code, points)` samples at the exported frames where its shape
+/// changes (each constant stretch held by a sample at both its ends), with its shape's
+/// triangles as faces.
+fn mesh_points<'s>(
+    c: &'s Checked<'s>,
+    shapes: &'s BodyShapes,
+    b: usize,
+) -> (PointSamples, Vec<&'s [u32]>) {
+    let origin = c.centroid(b);
+    let local = |v: &[DVec3]| -> Vec<[f32; 3]> {
+        v.iter().map(|&p| (p - origin).as_vec3().to_array()).collect()
+    };
+    let Some(m) = shapes.of(b) else {
+        let poly = c.tess.polyhedra.cell(c.cell(b));
+        let faces = poly.faces().filter(|f| f.len() >= 3).collect();
+        return (vec![(None, local(poly.vertices))], faces);
+    };
+    let blends: Vec<f64> =
+        c.frames.iter().map(|&f| shapes.blend(b, c.time(f)).unwrap_or(0.0)).collect();
+    let mut samples = Vec::new();
+    for (i, &f) in c.frames.iter().enumerate() {
+        let prev = i.checked_sub(1).map(|j| blends[j]);
+        let next = blends.get(i + 1).copied();
+        if prev != Some(blends[i]) || next != Some(blends[i]) {
+            samples.push((Some(c.number(f)), local(&m.shape.vertices_at(blends[i]))));
+        }
+    }
+    (samples, m.shape.triangles.iter().map(|t| t.as_slice()).collect())
+}
+
+fn body_block(
+    c: &Checked<'_>,
+    shapes: &BodyShapes,
+    s: &UsdSettings,
+    name: &str,
+    b: usize,
+) -> (String, usize, usize) {
     let d = s.decimals;
     let mut t = String::with_capacity(128 * c.frames.len() + 4096);
     let num = |t: &mut String, x: f32| push_f32_decimals(t, x, d);
@@ -262,19 +309,16 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
     }
 
     // The mesh, relative to the rest centroid.
-    let poly = c.tess.polyhedra.cell(c.cell(b));
-    let origin = c.centroid(b);
-    let local: Vec<[f32; 3]> =
-        poly.vertices.iter().map(|&v| (v - origin).as_vec3().to_array()).collect();
+    let (samples, polys) = mesh_points(c, shapes, b);
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
-    for p in &local {
+    for p in samples.iter().flat_map(|(_, points)| points) {
         for k in 0..3 {
             lo[k] = lo[k].min(p[k]);
             hi[k] = hi[k].max(p[k]);
         }
     }
-    if local.is_empty() {
+    if !lo[0].is_finite() {
         lo = [0.0; 3];
         hi = [0.0; 3];
     }
@@ -294,7 +338,6 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
     t.push_str(", ");
     vec3(&mut t, hi);
     t.push_str("]\n            int[] faceVertexCounts = [");
-    let polys: Vec<&[u32]> = poly.faces().filter(|f| f.len() >= 3).collect();
     for (i, f) in polys.iter().enumerate() {
         if i > 0 {
             t.push_str(", ");
@@ -312,14 +355,33 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
             let _ = write!(t, "{k}");
         }
     }
-    t.push_str("]\n            point3f[] points = [");
-    for (i, p) in local.iter().enumerate() {
-        if i > 0 {
-            t.push_str(", ");
+    let points = |t: &mut String, local: &[[f32; 3]]| {
+        for (i, p) in local.iter().enumerate() {
+            if i > 0 {
+                t.push_str(", ");
+            }
+            vec3(t, *p);
         }
-        vec3(&mut t, *p);
+    };
+    let count = samples.first().map_or(0, |(_, p)| p.len());
+    match samples.as_slice() {
+        [(None, local)] => {
+            t.push_str("]\n            point3f[] points = [");
+            points(&mut t, local);
+        }
+        _ => {
+            t.push_str("]\n            point3f[] points.timeSamples = {\n");
+            for (code, local) in &samples {
+                let _ = write!(t, "                {}: [", code.unwrap_or(0));
+                points(&mut t, local);
+                t.push_str("],\n");
+            }
+            t.push_str("            }\n            uniform token subdivisionScheme = \"none\"\n");
+        }
     }
-    t.push_str("]\n            uniform token subdivisionScheme = \"none\"\n");
+    if matches!(samples.as_slice(), [(None, _)]) {
+        t.push_str("]\n            uniform token subdivisionScheme = \"none\"\n");
+    }
     if let Some(colors) = c.colors {
         t.push_str("            color3f[] primvars:displayColor = [");
         vec3(&mut t, colors[b]);
@@ -335,5 +397,5 @@ fn body_block(c: &Checked<'_>, s: &UsdSettings, name: &str, b: usize) -> (String
         t.push_str("            }\n");
     }
     t.push_str("        }\n    }\n");
-    (t, local.len(), polys.len())
+    (t, count, polys.len())
 }

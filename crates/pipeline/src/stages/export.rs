@@ -7,10 +7,11 @@ use std::path::{Path, PathBuf};
 use tessera_core::{SimRecording, Tessellation};
 use tessera_io::{PlyFormat, TrackRecord};
 
+use super::simulate::Simulated;
 use super::{Computed, Entry, Found, Run};
 use crate::PipelineError;
 use crate::cache::{Lookup, write_atomic};
-use crate::export::{self, ExportInput, ExportSummary, FrameRange};
+use crate::export::{self, ExportInput, ExportSummary, FrameRange, MorphShapes};
 use crate::hash::fnv1a64;
 use crate::report::Stage;
 use crate::scene::{MeshesOutput, OutputsSection, Scene};
@@ -24,8 +25,11 @@ pub(crate) fn run(
     run: &mut Run<'_, '_>,
     template: &Tessellation,
     record: &TrackRecord,
-    recording: &SimRecording,
+    simulated: &Simulated,
+    target: Option<&Tessellation>,
 ) -> Result<(), PipelineError> {
+    let recording = &simulated.recording;
+    let morph = target.map(|t| MorphShapes { target: t, schedules: &simulated.shapes });
     let entry = Entry { folder: "export", key: run.keys.export };
     let skip_existing = run.options.skip_existing;
     let out_dir = run.shot.out_dir.clone();
@@ -42,7 +46,7 @@ pub(crate) fn run(
         },
         |files| (files.len(), format!("{} files in {} unchanged", files.len(), out_dir.display())),
         |run| {
-            let files = export_all(run, template, record, recording)?;
+            let files = export_all(run, template, record, recording, morph)?;
             let manifest = manifest_of(&files)?;
             Ok(Computed {
                 payload: manifest.into_bytes(),
@@ -114,11 +118,12 @@ fn export_all(
     tess: &Tessellation,
     tracks: &TrackRecord,
     rec: &SimRecording,
+    morph: Option<MorphShapes<'_>>,
 ) -> Result<Vec<PathBuf>, PipelineError> {
     let out = run.shot.out_dir.clone();
     let range = output_range(run);
     let whole_files = range == FrameRange::ALL;
-    let input = ExportInput::new(tess, rec);
+    let input = ExportInput { morph, ..ExportInput::new(tess, rec) };
     std::fs::create_dir_all(&out).map_err(|e| PipelineError::io(&out, e))?;
     let jobs = Job::of(&run.scene.outputs, whole_files);
     let total = jobs.len() as u64;

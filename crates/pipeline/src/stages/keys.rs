@@ -25,8 +25,9 @@ pub(crate) const PIPELINE_VERSION: &str = "tessera-pipeline/1";
 /// quaternions and rotation alpha as the Labs shader decodes them; 3: VAT engine presets and
 /// Labs' 1024-texel width; 4: USD meshes named after their cells, the attached primvar and
 /// hidden cells' scale; 5: the skinned glTF's shared corners; 6: the VAT mesh posed as at
-/// frame 1), so that a cached export is written again.
-pub(crate) const EXPORT_REVISION: u32 = 6;
+/// frame 1; 7: a morph's changing shapes in the meshes, the USD and the glTF; 8: the glTF's
+/// morph weights none negative), so that a cached export is written again.
+pub(crate) const EXPORT_REVISION: u32 = 8;
 
 /// The keys of a run.
 pub(crate) struct Keys<'a> {
@@ -48,7 +49,8 @@ pub(crate) struct Keys<'a> {
 }
 
 impl<'a> Keys<'a> {
-    /// The keys of a run of `scene` planned as `shot`.
+    /// The keys of a run of `scene` planned as `shot`; `target` holds the template's and the
+    /// tracks' keys of a morph's target performance, which the recording depends on.
     ///
     /// # Errors
     /// A scene without input.
@@ -57,6 +59,7 @@ impl<'a> Keys<'a> {
         options: &RunOptions,
         shot: &Shot,
         capture: &Capture,
+        target: Option<[u64; 2]>,
     ) -> Result<Keys<'a>, PipelineError> {
         // A mesh sequence's files are read as a pattern's are: their sizes and times count.
         let pattern = match &capture.kind {
@@ -78,7 +81,7 @@ impl<'a> Keys<'a> {
         };
         keys.template = keys.template_key(shot.template_frame);
         keys.track = keys.track_key(shot, &capture.settings);
-        keys.sim = sim_key(scene, keys.track, keys.template);
+        keys.sim = sim_key(scene, keys.track, keys.template, target);
         keys.export = export_key(scene, options, shot, keys.sim);
         Ok(keys)
     }
@@ -166,7 +169,7 @@ fn base_hasher(scene: &Scene, capture: &CaptureSettings) -> Result<StableHasher,
     Ok(base)
 }
 
-fn sim_key(scene: &Scene, track: u64, template: u64) -> u64 {
+fn sim_key(scene: &Scene, track: u64, template: u64, target: Option<[u64; 2]>) -> u64 {
     let mut k = StableHasher::new();
     let mut sim = scene.simulation.clone();
     sim.threads = 0; // results do not depend on it
@@ -182,6 +185,10 @@ fn sim_key(scene: &Scene, track: u64, template: u64) -> u64 {
         .json(&scene.effects);
     if let Ok(e) = scene.effect_settings() {
         k.str(&format!("{e:?}"));
+    }
+    // Only a morph's scene hashes more, so that other scenes' cached recordings stay valid.
+    if let Some([template, track]) = target {
+        k.str("target").u64(template).u64(track).json(&scene.target);
     }
     k.finish()
 }

@@ -5,6 +5,7 @@
 //! - [`capture`]: the input (a virtual capture or a frame pattern) and each frame's cloud.
 //! - [`cvt`]: each frame's CVT and observations, and the template frame's tessellation.
 //! - [`track`]: the template and the tracking, resumable frame by frame.
+//! - [`target`]: the morph's target performance, captured and tracked as the first.
 //! - [`simulate`]: the simulation with props and effects.
 //! - [`export`]: the output files and their manifest.
 //!
@@ -20,6 +21,7 @@ pub(crate) mod export;
 pub(crate) mod keys;
 pub(crate) mod shot;
 pub(crate) mod simulate;
+pub(crate) mod target;
 pub(crate) mod track;
 
 use std::ops::ControlFlow;
@@ -100,16 +102,18 @@ pub(crate) struct Run<'a, 'p> {
 }
 
 impl<'a, 'p> Run<'a, 'p> {
-    /// Plans a run: checks the options against the scene and computes every key.
+    /// Plans a run: checks the options against the scene and computes every key (`target`:
+    /// the keys of the morph's target performance, which the simulation's key takes).
     pub(crate) fn new(
         scene: &'a Scene,
         options: &'a RunOptions,
         progress: ProgressFn<'p>,
+        target: Option<[u64; 2]>,
     ) -> Result<Self, PipelineError> {
         let started = Instant::now();
         let shot = Shot::plan(scene, options)?;
         let capture = Capture::new(scene.input()?, scene.capture_settings(shot.frames.clone()))?;
-        let keys = Keys::new(scene, options, &shot, &capture)?;
+        let keys = Keys::new(scene, options, &shot, &capture, target)?;
         let report = RunReport {
             out_dir: shot.out_dir.clone(),
             cache_dir: shot.cache_dir.clone(),
