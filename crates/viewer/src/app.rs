@@ -1062,6 +1062,7 @@ impl ViewerApp {
             colors: &self.colors,
             points: &scene.points,
             props: &scene.props,
+            shapes: &[],
         };
         self.stats.cells = scene.tessellation.len();
         self.stats.bodies = frame.poses.len();

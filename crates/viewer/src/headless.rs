@@ -91,6 +91,7 @@ impl FrameScratch {
             colors: if self.colors.len() == frame.poses.len() { &self.colors } else { &[] },
             points: &[],
             props: &self.props,
+            shapes: &frame.shapes,
         }
     }
 }

@@ -24,6 +24,7 @@
 //!
 //! [`run_to_end`] runs the same loop on the calling thread (for `tessera render`).
 
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
@@ -34,12 +35,13 @@ use tessera_core::glam::{DVec3, Vec3};
 use tessera_core::{CellState, CellTracks, FrameStamp, RigidPose, Tessellation};
 use tessera_effects::{
     DistortionSettings, EffectSettings, EffectStack, ErosionSettings, GravityPullSettings,
-    HeatDiffusion, HeatSettings, MorphSettings, MorphTarget, PersistenceSettings,
-    ReassemblySettings, RuptureSettings,
+    HeatDiffusion, HeatSettings, Morph, MorphSettings, MorphShape, MorphTarget,
+    PersistenceSettings, ReassemblySettings, RuptureSettings,
 };
 use tessera_sim::{Prop as SimProp, SimSettings, SimWorld};
 
 use crate::ViewerError;
+use crate::renderer::BodyShape;
 
 /// What is simulated: the template tessellation, its tracks and the props, with the
 /// per-cell data the colour modes show.
@@ -57,6 +59,9 @@ pub struct Shot {
     pub patch_of_cell: Vec<u32>,
     /// Tracking error of each cell, metres (colour mode "tracking error"); may be empty.
     pub tracking_error: Vec<f32>,
+    /// The performance a morph goes to (a pipeline scene's `[target]`): its template cells and
+    /// its tracks. `None`: a morph goes to this performance itself (moved by its offset).
+    pub morph_target: Option<(Tessellation, CellTracks)>,
 }
 
 /// Settings of [`Shot::builtin_runner`].
@@ -111,6 +116,7 @@ impl Shot {
             props,
             patch_of_cell,
             tracking_error: Vec::new(),
+            morph_target: None,
         }
     }
 }
@@ -217,6 +223,9 @@ pub struct LiveFrame {
     pub physics_ms: f64,
     /// Effects' time per step since the previous frame (mean), milliseconds.
     pub effects_ms: f64,
+    /// The shapes of the bodies whose morph has begun (each changing from its cell into its
+    /// target cell); empty without a morph.
+    pub shapes: Vec<BodyShape>,
 }
 
 /// What the worker reports.
@@ -633,14 +642,20 @@ fn run(
     }
     let enabled: Vec<EffectSettings> =
         settings.effects.iter().filter(|e| e.enabled).map(|e| e.settings.clone()).collect();
-    let target = MorphTarget { tessellation: tess, tracks: &shot.tracks };
+    let target = match &shot.morph_target {
+        Some((t, tracks)) => MorphTarget { tessellation: t, tracks },
+        None => MorphTarget { tessellation: tess, tracks: &shot.tracks },
+    };
     let mut stack =
         EffectStack::from_settings(&enabled, Some(target)).map_err(|e| e.to_string())?;
     stack.begin(tess, &mut world).map_err(|e| e.to_string())?;
     emit(RunEvent::Started { build_ms: start.elapsed().as_secs_f64() * 1e3 });
     let total_frames = frame_count(shot, settings);
     let steps = (total_frames.saturating_sub(from_frame + 1)) as u64 * u64::from(record_every);
-    let capture = |world: &SimWorld, stack: &EffectStack, index: usize, phys: f64, fx: f64| {
+    // Each morphing body's shape, built when its morph begins.
+    let mut shape_cache: HashMap<u32, Option<MorphShape>> = HashMap::new();
+    let mut capture = |world: &SimWorld, stack: &EffectStack, index: usize, phys: f64, fx: f64| {
+        let shapes = morph_shapes(stack, tess, &mut shape_cache, world.time());
         let bodies = world.bodies();
         let temperature = stack
             .find::<HeatDiffusion>()
@@ -656,6 +671,7 @@ fn run(
             prop_poses: world.props().pose.clone(),
             physics_ms: phys,
             effects_ms: fx,
+            shapes,
         }
     };
     emit(RunEvent::Frame(capture(&world, &stack, from_frame, 0.0, 0.0)));
@@ -687,6 +703,37 @@ fn run(
         }
     }
     Ok(true)
+}
+
+/// The shapes at `time` of the bodies whose morph (the stack's first [`Morph`]) has begun,
+/// relative to their cells' rest centroids as the renderer wants them; each body's
+/// [`MorphShape`] is built once, into `cache`.
+fn morph_shapes(
+    stack: &EffectStack,
+    tess: &Tessellation,
+    cache: &mut HashMap<u32, Option<MorphShape>>,
+    time: f64,
+) -> Vec<BodyShape> {
+    let Some(morph) = stack.find::<Morph>() else { return Vec::new() };
+    let schedule = morph.schedule();
+    let mut out = Vec::new();
+    for e in 0..schedule.len() {
+        let s = schedule.progress(e, time);
+        let (body, cell) = (schedule.body[e], schedule.source_cell[e] as usize);
+        if s <= 0.0 || cell >= tess.len() {
+            continue;
+        }
+        let shape =
+            cache.entry(body).or_insert_with(|| schedule.shape(e, tess, morph.target()).ok());
+        let Some(shape) = shape else { continue };
+        let c = tess.centroids[cell];
+        out.push(BodyShape {
+            body,
+            vertices: shape.vertices_at(s).iter().map(|&v| (v - c).as_vec3()).collect(),
+            triangles: shape.triangles.clone(),
+        });
+    }
+    out
 }
 
 /// Simulates the whole shot on the calling thread and returns every timeline frame, calling

@@ -6,8 +6,8 @@
 //!   file ([`crate::scene`]) never has one.
 //! - [`live_settings`]: the scene's `[simulation]` and `[[effects]]` as the viewer's settings
 //!   (the scene's effects first, in the scene's order and switched on, then one slot, off, for
-//!   each effect the scene does not use). [`apply_settings`] is the way back. A morph cannot be written: pipeline scene files
-//!   do not hold a second performance yet. Both ways are plain copies: the scene file is the
+//!   each effect the scene does not use). [`apply_settings`] is the way back. A morph is written only to a scene with a
+//!   `[target]` (the performance it goes to). Both ways are plain copies: the scene file is the
 //!   serde form of the same settings types the viewer edits.
 //! - [`scene_text`]: the file's text with its `[simulation]` and `[[effects]]` tables
 //!   replaced and every other table (input, capture, CVT, tracking, props, outputs, cache)
@@ -82,19 +82,20 @@ pub fn live_settings(scene: &PipelineScene, path: &Path) -> Result<LiveSettings,
 /// so nothing is lost.
 ///
 /// # Errors
-/// [`ViewerError::Scene`] when an enabled effect cannot be written to a scene file (a morph).
+/// [`ViewerError::Scene`] when an enabled effect cannot be written to a scene file (a morph
+/// in a scene without `[target]`).
 pub fn apply_settings(
     scene: &mut PipelineScene,
     settings: &LiveSettings,
 ) -> Result<(), ViewerError> {
     let enabled: Vec<EffectSettings> =
         settings.effects.iter().filter(|e| e.enabled).map(|e| e.settings.clone()).collect();
-    if enabled.iter().any(|e| matches!(e, EffectSettings::Morph(_))) {
+    if scene.target.is_none() && enabled.iter().any(|e| matches!(e, EffectSettings::Morph(_))) {
         return Err(ViewerError::Scene {
             path: "(pipeline scene)".into(),
-            reason: "the morph effect cannot be written to a pipeline scene file (it needs a \
-                     second tracked performance, which scene files do not hold yet); switch it \
-                     off to save or export"
+            reason: "the morph effect needs the performance to morph into, and this scene has \
+                     no [target] (add one with `source` or `pattern` to the scene file); switch \
+                     the morph off to save or export"
                 .to_owned(),
         });
     }
@@ -404,7 +405,7 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), ViewerError> {
 /// The tracked shot as the viewer simulates it: the template, the tracks, the scene's props
 /// placed against the performer's path, the tracking patches and per-cell errors.
 pub fn shot_of(scene: &PipelineScene, tracked: TrackedShot, name: &str) -> Shot {
-    let TrackedShot { tessellation, tracks: record, .. } = tracked;
+    let TrackedShot { tessellation, tracks: record, target, .. } = tracked;
     let n = tessellation.len();
     let props = scene.props(&tessellation, &record.tracks);
     let patch_of_cell = if record.cell_patch.len() == n {
@@ -424,6 +425,7 @@ pub fn shot_of(scene: &PipelineScene, tracked: TrackedShot, name: &str) -> Shot 
         props,
         patch_of_cell,
         tracking_error,
+        morph_target: target.map(|(t, r)| (t, r.tracks)),
     }
 }
 
@@ -642,9 +644,15 @@ mod tests {
         }
         assert!(out.contains("stiffness_hz = 6.5"), "{out}");
         assert!(out.contains("kind = \"heat\""), "{out}");
-        // A morph cannot be written.
+        // A morph cannot be written to a scene without a target; with one, it is.
         settings.effect_mut("morph").unwrap().enabled = true;
         assert!(apply_settings(&mut changed, &settings).unwrap_err().to_string().contains("morph"));
+        changed.target = Some(tessera_pipeline::scene::TargetSection {
+            source: Some("builtin:jumper".into()),
+            ..Default::default()
+        });
+        apply_settings(&mut changed, &settings).unwrap();
+        assert!(changed.has_morph());
     }
 
     #[test]

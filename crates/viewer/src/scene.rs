@@ -197,7 +197,7 @@ impl Scene {
     /// (see [`crate::pipeline::apply_settings`]); `None` for the other sources.
     ///
     /// # Errors
-    /// An enabled effect that a scene file cannot hold (a morph).
+    /// An enabled effect that a scene file cannot hold (a morph in a scene without `[target]`).
     pub fn pipeline_scene(&self) -> Result<Option<tessera_pipeline::Scene>, ViewerError> {
         let SceneSource::Pipeline(p) = &self.source else { return Ok(None) };
         let mut scene = p.scene.clone();
@@ -245,7 +245,7 @@ impl Scene {
     ///
     /// # Errors
     /// [`ViewerError::Write`] when the file cannot be written; for a pipeline scene, an
-    /// enabled morph (scene files cannot hold one).
+    /// enabled morph in a scene without `[target]`.
     pub fn save(&self, path: &Path) -> Result<(), ViewerError> {
         let text = self.to_toml()?;
         crate::pipeline::write_atomic(path, &text)
@@ -409,6 +409,7 @@ pub fn load_shot(source: &SceneSource) -> Result<Shot, ViewerError> {
                 props: Vec::new(),
                 patch_of_cell,
                 tracking_error,
+                morph_target: None,
             })
         }
     }

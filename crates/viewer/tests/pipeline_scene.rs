@@ -250,3 +250,144 @@ fn a_bad_pipeline_scene_shows_the_key_and_line_in_the_panel() {
     harness.get_by_label_contains("cvt.cels");
     assert!(harness.state().simulation().is_none());
 }
+
+/// The tiny scene morphing into the built-in jumper: every cell within the shot.
+fn tiny_morph_scene(dir: &Path) -> tessera_pipeline::Scene {
+    let mut s = tiny_scene(dir);
+    s.props.clear();
+    s.effects = vec![EffectSettings::Morph(tessera_effects::MorphSettings {
+        start_time: 0.0,
+        spread: 0.03,
+        duration: 0.04,
+        target_offset: tessera_core::glam::Vec3::new(0.0, 0.0, 1.0),
+        ..Default::default()
+    })];
+    s.target = Some(tessera_pipeline::scene::TargetSection {
+        source: Some("builtin:jumper".into()),
+        ..Default::default()
+    });
+    s
+}
+
+/// The silhouette (non-background pixels) of an image.
+fn silhouette(img: &image::RgbaImage, background: [u8; 4]) -> Vec<bool> {
+    img.pixels().map(|p| p.0 != background).collect()
+}
+
+#[test]
+fn a_morph_scene_shows_the_cells_becoming_the_target_performance() {
+    use tessera_viewer::renderer::{
+        AdapterPreference, AdapterSettings, Camera, Frame, GpuContext, RenderSettings, Renderer,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_scene(dir.path(), &tiny_morph_scene(dir.path()));
+    let scene = Scene::open(&path).unwrap();
+    assert!(scene.settings.effect("morph").unwrap().enabled);
+    let shot = scene.load_shot().unwrap();
+    let (target, target_tracks) = shot.morph_target.clone().expect("the target performance");
+    assert_eq!(target_tracks.frame_count(), 3);
+    let frames = tessera_viewer::live::run_to_end(&shot, &scene.settings, |_, _| {}).unwrap();
+    let (first, last) = (&frames[0], frames.last().unwrap());
+    // The shapes: none at the start, every body's at the end (equal counts, one each).
+    assert!(first.shapes.is_empty(), "{} shapes before the morph", first.shapes.len());
+    assert_eq!(last.shapes.len(), last.poses.len());
+    assert_eq!(target.len(), shot.tessellation.len());
+
+    // Headless image: the last frame draws the target performance, cell for cell, where the
+    // target's tracks put it (moved by the offset).
+    let Ok(gpu) = GpuContext::new(&AdapterSettings { preference: AdapterPreference::PreferCpu })
+    else {
+        assert!(
+            tessera_viewer::renderer::gpu::no_gpu_allowed(),
+            "no adapter for the image check (TESSERA_ALLOW_NO_GPU=1 skips it)"
+        );
+        return;
+    };
+    let settings = RenderSettings {
+        ground: false,
+        shadows: false,
+        background: [10, 200, 30, 255],
+        ..RenderSettings::default()
+    };
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let mut source_r = Renderer::new(&gpu.device, &gpu.queue, format).unwrap();
+    source_r.set_tessellation(&shot.tessellation).unwrap();
+    source_r.settings = settings;
+    let mut target_r = Renderer::new(&gpu.device, &gpu.queue, format).unwrap();
+    target_r.set_tessellation(&target).unwrap();
+    target_r.settings = settings;
+    let motion = tessera_sim::AcquiredMotion::new(&target_tracks, target.len()).unwrap();
+    let offset = tessera_core::glam::Vec3::new(0.0, 0.0, 1.0);
+    let target_poses: Vec<tessera_core::RigidPose> = (0..target.len())
+        .map(|c| {
+            let q = motion.pose_at(c, last.time);
+            tessera_core::RigidPose::new(q.translation + offset, q.rotation)
+        })
+        .collect();
+    let target_frame = Frame { poses: &target_poses, ..Frame::default() };
+    let camera = Camera::frame_bounds(&target_r.scene_bounds(&target_frame).unwrap());
+    let (w, h) = (320, 240);
+    let want = target_r.render_to_image(&target_frame, &camera, w, h).unwrap();
+    fn frame_of(f: &tessera_viewer::live::LiveFrame) -> Frame<'_> {
+        Frame {
+            poses: &f.poses,
+            body_cell: &f.body_cell,
+            states: &f.states,
+            shapes: &f.shapes,
+            ..Frame::default()
+        }
+    }
+    let got = source_r.render_to_image(&frame_of(last), &camera, w, h).unwrap();
+    let start = source_r.render_to_image(&frame_of(first), &camera, w, h).unwrap();
+    let (sw, sg, ss) = (
+        silhouette(&want, settings.background),
+        silhouette(&got, settings.background),
+        silhouette(&start, settings.background),
+    );
+    let area = sw.iter().filter(|&&p| p).count();
+    let differ = |a: &[bool], b: &[bool]| a.iter().zip(b).filter(|(x, y)| x != y).count();
+    let (end_diff, start_diff) = (differ(&sw, &sg), differ(&sw, &ss));
+    eprintln!(
+        "the target covers {area} pixels; the morph's last frame differs in {end_diff}, its \
+         first in {start_diff}"
+    );
+    assert!(area > 1000, "{area}");
+    assert!(end_diff * 50 <= area, "the last frame is not the target: {end_diff} of {area}");
+    assert!(start_diff > area / 2, "the first frame already looks like the target");
+}
+
+#[test]
+fn the_panel_previews_a_morph_scene_live() {
+    use egui::accesskit::Role;
+    let Some(rs) = render_state() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_scene(dir.path(), &tiny_morph_scene(dir.path()));
+    let scene = Scene::open(&path).unwrap();
+    let shot = scene.load_shot().unwrap();
+    let options = ViewerOptions { autoplay: false, ..ViewerOptions::default() };
+    let app = ViewerApp::live(scene, shot, options).unwrap();
+    let mut harness = harness(rs, app);
+    harness.run_steps(2);
+    // The morph is on, with its window and matching in the panel.
+    harness.get_by_label("morph settings").click();
+    harness.run_steps(2);
+    harness.get_by_role_and_label(Role::Slider, "spread");
+    harness.get_by_label("matching");
+    let sim = harness.state_mut().simulation_mut().unwrap();
+    assert!(sim.wait(Duration::from_secs(120)), "{:?}", sim.error());
+    let sim = harness.state().simulation().unwrap();
+    assert!(sim.settings().effect("morph").unwrap().enabled);
+    let last = sim.frame(sim.frame_count() - 1).unwrap();
+    assert_eq!(last.shapes.len(), last.poses.len(), "every cell has its target's shape");
+    // The shown frame changes with the playhead: the first and the last differ on screen.
+    harness.get_by_role_and_label(Role::Slider, "frame").set_value_accesskit(0.0);
+    harness.run_steps(2);
+    let at_start = harness.render().unwrap();
+    let end = (harness.state().simulation().unwrap().frame_count() - 1) as f64;
+    harness.get_by_role_and_label(Role::Slider, "frame").set_value_accesskit(end);
+    harness.run_steps(2);
+    let at_end = harness.render().unwrap();
+    let differing = at_start.pixels().zip(at_end.pixels()).filter(|(a, b)| a.0 != b.0).count();
+    eprintln!("{differing} pixels differ between the morph's first and last frames");
+    assert!(differing > 500, "{differing}");
+}

@@ -14,8 +14,8 @@ use tessera_core::{CellState, RigidPose, Tessellation};
 use tessera_test_support::gpu::adapter_or_skip;
 use tessera_viewer::ViewerError;
 use tessera_viewer::renderer::{
-    AdapterPreference, AdapterSettings, Camera, ColorInputs, ColorMode, ColorSettings, Frame,
-    GpuContext, Prop, PropShape, RenderSettings, Renderer, body_colors, save_png,
+    AdapterPreference, AdapterSettings, BodyShape, Camera, ColorInputs, ColorMode, ColorSettings,
+    Frame, GpuContext, Prop, PropShape, RenderSettings, Renderer, body_colors, save_png,
 };
 
 const W: u32 = 320;
@@ -639,4 +639,62 @@ fn contact_shadow_darkens_the_ground_under_a_low_body_only() {
     eprintln!("contact-darkened pixels: resting {resting}, raised 1 m {raised}");
     assert!(resting > 100, "a box on the ground darkens only {resting} pixels around it");
     assert_eq!(raised, 0, "a box a metre up still darkens the ground");
+}
+
+/// Body `b`'s cell as a [`BodyShape`]: its polyhedron's faces fanned into triangles, relative
+/// to the rest centroid, scaled by `scale`.
+fn cell_shape(tess: &Tessellation, b: usize, scale: f32) -> BodyShape {
+    let cell = tess.polyhedra.cell(b);
+    let c = tess.centroids[b];
+    let vertices = cell.vertices.iter().map(|&v| (v - c).as_vec3() * scale).collect();
+    let mut triangles = Vec::new();
+    for f in 0..cell.face_count() {
+        let face = cell.face(f);
+        for k in 1..face.len().saturating_sub(1) {
+            triangles.push([face[0], face[k], face[k + 1]]);
+        }
+    }
+    BodyShape { body: b as u32, vertices, triangles }
+}
+
+#[test]
+fn bodies_with_shapes_of_their_own_draw_those_shapes() {
+    // A morphing cell is drawn from its own shape: given its own cell, the image is the
+    // same; given its cell at half size, its silhouette shrinks to about a quarter.
+    let Some(gpu) = gpu() else { return };
+    let tess = tessellation();
+    let mut r = renderer(gpu, wgpu::TextureFormat::Rgba8UnormSrgb);
+    let poses = scattered_poses(tess);
+    let plain = Frame { poses: &poses, ..Frame::default() };
+    let camera = Camera::frame_bounds(&r.scene_bounds(&plain).unwrap());
+    let reference = r.render_to_image(&plain, &camera, W, H).unwrap();
+    let same: Vec<BodyShape> =
+        (0..tess.len()).step_by(2).map(|b| cell_shape(tess, b, 1.0)).collect();
+    let img = r.render_to_image(&Frame { shapes: &same, ..plain }, &camera, W, H).unwrap();
+    let differ = reference.pixels().zip(img.pixels()).filter(|(a, b)| a != b).count();
+    eprintln!("own cells as shapes: {differ} of {} pixels differ", W * H);
+    // Edge pixels only (draw order and depth ties between the two draws).
+    assert!(differ * 200 <= (W * H) as usize, "{differ} pixels differ");
+    // Every body at half size: the same picture as the plain cells at half the shrink (with
+    // no enclosed cell left out: shaped bodies never are, and through the gaps between
+    // half-size cells the inner ones show).
+    r.settings.cull_enclosed = false;
+    let half: Vec<BodyShape> = (0..tess.len()).map(|b| cell_shape(tess, b, 0.5)).collect();
+    let small = r.render_to_image(&Frame { shapes: &half, ..plain }, &camera, W, H).unwrap();
+    let shrink = r.settings.shrink;
+    r.settings.shrink = 0.5 * shrink;
+    let shrunk = r.render_to_image(&plain, &camera, W, H).unwrap();
+    r.settings.shrink = shrink;
+    let (fs, fh) = (foreground(&small), foreground(&shrunk));
+    let differ = fs.iter().zip(&fh).filter(|(a, b)| a != b).count();
+    let area = fh.iter().filter(|&&f| f).count();
+    let full = foreground(&reference).iter().filter(|&&f| f).count();
+    eprintln!(
+        "half-size shapes: {differ} silhouette pixels differ from half shrink ({area} of {full})"
+    );
+    assert!(area * 10 < full * 8, "half size covers {area} of {full}");
+    assert!(differ * 100 <= area, "{differ} of {area}");
+    // A shape naming a vertex it lacks is skipped, not drawn and not a panic.
+    let bad = [BodyShape { body: 0, vertices: vec![Vec3::ZERO], triangles: vec![[0, 1, 2]] }];
+    r.render_to_image(&Frame { shapes: &bad, ..plain }, &camera, W, H).unwrap();
 }

@@ -212,6 +212,22 @@ pub struct Frame<'a> {
     pub points: &'a [Vec3],
     /// Props to draw.
     pub props: &'a [Prop],
+    /// Bodies drawn with a shape of their own instead of their cell's (a morphing cell):
+    /// placed by the body's pose like its cell would be. Empty: every body has its cell's.
+    pub shapes: &'a [BodyShape],
+}
+
+/// A body's own shape for one frame ([`Frame::shapes`]): a closed triangle mesh in its cell's
+/// rest frame, relative to the cell's rest centroid (as the cell buffer stores cells), so that
+/// the body's pose and the shrink apply to it as to a cell.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BodyShape {
+    /// The body.
+    pub body: u32,
+    /// Vertices relative to the body's cell's rest centroid, metres.
+    pub vertices: Vec<Vec3>,
+    /// Triangles, counter-clockwise seen from outside.
+    pub triangles: Vec<[u32; 3]>,
 }
 
 /// What one [`Renderer::render`] drew.
@@ -359,6 +375,14 @@ pub struct Renderer {
     sweep_orders: Vec<Vec<u32>>,
     /// The triangles of the cells drawn this frame, layer after layer.
     frame_indices: GrowBuffer,
+    /// The vertices and triangles of this frame's [`Frame::shapes`] (each vertex names its
+    /// body's slot as its cell, drawn as layer 0).
+    shape_vertices: GrowBuffer,
+    shape_indices: GrowBuffer,
+    shape_vertex_data: Vec<mesh::CellVertex>,
+    shape_index_data: Vec<u32>,
+    /// Per slot: whether its body is drawn with its own shape this frame.
+    slot_shaped: Vec<bool>,
     centroids: Vec<Vec3>,
     radii: Vec<f32>,
     enclosure_start: Vec<u32>,
@@ -706,6 +730,21 @@ impl Renderer {
                 wgpu::BufferUsages::INDEX,
                 1 << 20,
             ),
+            shape_vertices: GrowBuffer::new(
+                device,
+                "tessera shape vertices",
+                wgpu::BufferUsages::VERTEX,
+                1 << 16,
+            ),
+            shape_indices: GrowBuffer::new(
+                device,
+                "tessera shape indices",
+                wgpu::BufferUsages::INDEX,
+                1 << 16,
+            ),
+            shape_vertex_data: Vec::new(),
+            shape_index_data: Vec::new(),
+            slot_shaped: Vec::new(),
             centroids: Vec::new(),
             radii: Vec::new(),
             enclosure_start: vec![0],
@@ -963,6 +1002,18 @@ impl Renderer {
                 color: frame.colors.get(b).map_or(default_color, |&col| linear(col)),
             };
         }
+        // A body with its own shape is not in its cell's place (a morphing cell flies to its
+        // target): it neither is enclosed nor encloses its neighbours.
+        self.slot_shaped.clear();
+        self.slot_shaped.resize(slots, false);
+        for shape in frame.shapes {
+            if let Some(&slot) = self.body_slot.get(shape.body as usize)
+                && slot != u32::MAX
+            {
+                self.slot_shaped[slot as usize] = true;
+                self.slot_state[slot as usize] = 1;
+            }
+        }
         let mut enclosed = 0;
         if self.settings.cull_enclosed {
             for layer in 0..layers as usize {
@@ -1085,8 +1136,10 @@ impl Renderer {
         // The light frustum encloses every caster's bounding sphere.
         let casters = self.caster_bounds(frame);
         let cells_drawn = self.gather_indices(layers, camera.basis().2);
-        let shadow_pass =
-            s.shadows && !casters.is_empty() && (cells_drawn || !self.prop_data.is_empty());
+        let shapes_drawn = self.gather_shapes(frame);
+        let shadow_pass = s.shadows
+            && !casters.is_empty()
+            && (cells_drawn || shapes_drawn || !self.prop_data.is_empty());
         let light = s.light_direction.try_normalize().unwrap_or(Vec3::Y);
         let (centre, radius) = if casters.is_empty() {
             (camera.target, camera.distance.max(1e-3))
@@ -1158,6 +1211,10 @@ impl Renderer {
                 pass.set_pipeline(&self.cell_shadow_pipeline);
                 self.draw_cells(&mut pass, vertices);
             }
+            if shapes_drawn {
+                pass.set_pipeline(&self.cell_shadow_pipeline);
+                self.draw_shapes(&mut pass);
+            }
             if props > 0 {
                 pass.set_pipeline(&self.prop_shadow_pipeline);
                 self.draw_props(&mut pass, spheres.clone(), boxes.clone());
@@ -1200,6 +1257,10 @@ impl Renderer {
                 pass.set_pipeline(&self.cell_pipeline);
                 self.draw_cells(&mut pass, vertices);
             }
+            if shapes_drawn {
+                pass.set_pipeline(&self.cell_pipeline);
+                self.draw_shapes(&mut pass);
+            }
             if props > 0 {
                 pass.set_pipeline(&self.prop_pipeline);
                 self.draw_props(&mut pass, spheres, boxes);
@@ -1218,7 +1279,8 @@ impl Renderer {
             bodies_drawn,
             bodies_enclosed,
             layers,
-            cell_triangles: if cells_drawn { self.index_data.len() as u64 / 3 } else { 0 },
+            cell_triangles: (if cells_drawn { self.index_data.len() as u64 / 3 } else { 0 })
+                + self.shape_index_data.len() as u64 / 3,
             points: self.point_data.len(),
             props: props as usize,
             shadow_pass,
@@ -1311,7 +1373,8 @@ impl Renderer {
             let start = self.index_data.len() as u32;
             for &c in order {
                 let c = c as usize;
-                if self.slot_data[layer * cells + c].translation_scale[3] > 0.0 {
+                let slot = layer * cells + c;
+                if self.slot_data[slot].translation_scale[3] > 0.0 && !self.slot_shaped[slot] {
                     let (i0, i1) =
                         (self.cell_index_start[c] as usize, self.cell_index_start[c + 1] as usize);
                     self.index_data.extend_from_slice(&self.cell_indices[i0..i1]);
@@ -1321,6 +1384,51 @@ impl Renderer {
         }
         self.frame_indices.write(&self.device, &self.queue, bytemuck::cast_slice(&self.index_data));
         !self.index_data.is_empty()
+    }
+
+    /// Gathers and uploads the vertices and triangles of `frame`'s shapes whose bodies are
+    /// drawn (each vertex names its body's slot); returns whether there is any.
+    fn gather_shapes(&mut self, frame: &Frame<'_>) -> bool {
+        self.shape_vertex_data.clear();
+        self.shape_index_data.clear();
+        for shape in frame.shapes {
+            let Some(&slot) = self.body_slot.get(shape.body as usize) else { continue };
+            if slot == u32::MAX || self.slot_data[slot as usize].translation_scale[3] <= 0.0 {
+                continue;
+            }
+            let n = shape.vertices.len() as u32;
+            if shape.vertices.iter().any(|v| !v.is_finite())
+                || shape.triangles.iter().flatten().any(|&k| k >= n)
+            {
+                continue;
+            }
+            let base = self.shape_vertex_data.len() as u32;
+            self.shape_vertex_data.extend(
+                shape
+                    .vertices
+                    .iter()
+                    .map(|v| mesh::CellVertex { position: v.to_array(), cell: slot }),
+            );
+            self.shape_index_data.extend(shape.triangles.iter().flatten().map(|&k| base + k));
+        }
+        self.shape_vertices.write(
+            &self.device,
+            &self.queue,
+            bytemuck::cast_slice(&self.shape_vertex_data),
+        );
+        self.shape_indices.write(
+            &self.device,
+            &self.queue,
+            bytemuck::cast_slice(&self.shape_index_data),
+        );
+        !self.shape_index_data.is_empty()
+    }
+
+    /// Draws the gathered shapes (one draw, instance 0: each vertex's cell is its slot).
+    fn draw_shapes(&self, pass: &mut wgpu::RenderPass<'_>) {
+        pass.set_vertex_buffer(0, self.shape_vertices.buffer.slice(..));
+        pass.set_index_buffer(self.shape_indices.buffer.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.shape_index_data.len() as u32, 0, 0..1);
     }
 
     /// Draws the gathered cell triangles, one instanced draw per layer (the instance index
