@@ -1,6 +1,8 @@
 //! The benchmark workload of the effects: heat diffusion per step, and whole shots of the
 //! built-in runner with erosion plus gravity pull and with a pendulum plus rupture, each
-//! effect's cost per step beside the physics', and checks that the shots stay stable.
+//! effect's cost per step beside the physics', and checks that the shots stay stable; then the
+//! morph stage (the runner morphing into a second runner: matching, the effect per step, every
+//! cell's shape), in seconds per second of animation.
 //!
 //! Used by `benches/effects.rs` (`cargo bench -p tessera-bench --bench effects`) and
 //! by `tessera bench effects`. The runner is the simulation benchmark's: the sim crate's
@@ -26,8 +28,9 @@ use tessera_sim::synthetic::{self, RunnerSettings};
 use tessera_sim::{Prop, SimSettings, SimWorld};
 
 use tessera_effects::{
-    Effect, EffectError, EffectStack, Erosion, ErosionSettings, GravityPull, GravityPullSettings,
-    HeatKernel, HeatSettings, Rupture, RuptureSettings,
+    Deficit, Effect, EffectError, EffectStack, Erosion, ErosionSettings, GravityPull,
+    GravityPullSettings, HeatKernel, HeatSettings, Matching, Morph, MorphSettings, MorphShape,
+    Rupture, RuptureSettings, Surplus, match_cells,
 };
 
 use crate::stats::StepStats;
@@ -43,7 +46,7 @@ pub struct BenchSettings {
     pub sim: SimSettings,
     /// Heat diffusion steps timed (default 100).
     pub heat_steps: usize,
-    /// Whether to run the two whole shots (default true).
+    /// Whether to run the two whole shots and the morph (default true).
     pub shots: bool,
     /// A clock of the process's CPU time, seconds (default `None`). The library reads no
     /// system file; a caller that can (the bench binary reads `/proc/self/stat`) passes one,
@@ -159,6 +162,32 @@ pub struct BenchTable {
     pub heat: HeatFigures,
     /// The whole shots (empty when [`BenchSettings::shots`] is off).
     pub shots: Vec<ShotFigures>,
+    /// The morph stage (`None` when [`BenchSettings::shots`] is off).
+    pub morph: Option<MorphFigures>,
+}
+
+/// The morph stage: the runner morphing into another performance (a second synthetic runner,
+/// slower, with other strides and cells), every cell within the shot.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MorphFigures {
+    /// Source and target cells.
+    pub cells: (usize, usize),
+    /// Seconds of animation.
+    pub seconds: f64,
+    /// Milliseconds of each matching (depth, spatial) of the two templates.
+    pub matching_ms: (f64, f64),
+    /// The morph effect per simulation step (its targets for every started cell).
+    pub per_step: StepStats,
+    /// Steps of the shot.
+    pub steps: u64,
+    /// Milliseconds to build every morphing body's shape ([`MorphShape`], once per body, as
+    /// the exports do), on the rayon pool.
+    pub shapes_ms: f64,
+    /// Milliseconds to evaluate every body's shape at one instant mid-morph.
+    pub evaluate_ms: f64,
+    /// The stage's seconds per second of animation: the depth matching, the effect's steps and
+    /// the shapes (the physics, which any shot pays, not counted).
+    pub per_animation_second: f64,
 }
 
 fn ms_since(t: Instant) -> f64 {
@@ -288,8 +317,82 @@ pub fn shot(
     Ok(fig)
 }
 
+/// The morph stage on the runner (see [`MorphFigures`]): every cell starts between 0.3 s and
+/// 1.3 s and takes 0.5 s.
+pub fn morph(
+    tess: &Tessellation,
+    tracks: &CellTracks,
+    settings: &BenchSettings,
+) -> Result<MorphFigures, EffectError> {
+    use rayon::prelude::*;
+    let (target, target_tracks) = synthetic::runner(&RunnerSettings {
+        cells: settings.cells,
+        duration: settings.duration,
+        speed: 0.5,
+        stride_period: 0.6,
+        seed: 7,
+        ..Default::default()
+    });
+    let time = |f: &mut dyn FnMut()| {
+        let t = Instant::now();
+        f();
+        ms_since(t)
+    };
+    let mut pairs = Vec::new();
+    let depth_ms = time(&mut || {
+        pairs = match_cells(tess, &target, Matching::Depth, Surplus::Share, Deficit::Duplicate);
+    });
+    let spatial_ms = time(&mut || {
+        match_cells(tess, &target, Matching::Spatial, Surplus::Share, Deficit::Duplicate);
+    });
+    let morph_settings = MorphSettings {
+        start_time: 0.3,
+        spread: (settings.duration - 1.0).max(0.0),
+        duration: 0.5,
+        target_offset: tessera_core::glam::Vec3::new(0.0, 0.0, 1.5),
+        ..MorphSettings::default()
+    };
+    let effect = Morph::new(morph_settings, &target, &target_tracks)?;
+    let fig = shot("morph", tess, tracks, &settings.sim, &[], vec![Box::new(effect)], None)?;
+    let per_step = fig.effects.first().map(|e| e.per_step).unwrap_or_default();
+    let mut shapes: Vec<Option<MorphShape>> = Vec::new();
+    let shapes_ms = time(&mut || {
+        shapes = pairs
+            .par_iter()
+            .map(|p| {
+                tessera_effects::morph_shape(
+                    tess,
+                    p.source as usize,
+                    &target,
+                    p.target as usize,
+                    p.vanish,
+                )
+                .ok()
+            })
+            .collect();
+    });
+    if shapes.iter().any(Option::is_none) {
+        return Err(EffectError::Hull { which: "source", cell: 0, reason: "a morph shape failed" });
+    }
+    let evaluate_ms = time(&mut || {
+        let _: usize = shapes.par_iter().flatten().map(|m| m.vertices_at(0.5).len()).sum();
+    });
+    let seconds = settings.duration;
+    let stage_ms = depth_ms + per_step.mean * fig.steps as f64 + shapes_ms;
+    Ok(MorphFigures {
+        cells: (tess.len(), target.len()),
+        seconds,
+        matching_ms: (depth_ms, spatial_ms),
+        per_step,
+        steps: fig.steps,
+        shapes_ms,
+        evaluate_ms,
+        per_animation_second: if seconds > 0.0 { stage_ms / 1e3 / seconds } else { 0.0 },
+    })
+}
+
 /// Runs the whole benchmark: heat per step, then (if asked) the erosion + gravity pull shot
-/// and the pendulum + rupture shot on the runner.
+/// and the pendulum + rupture shot on the runner, and the morph stage.
 pub fn run(settings: &BenchSettings) -> Result<BenchTable, EffectError> {
     let (tess, tracks) = synthetic::runner(&RunnerSettings {
         cells: settings.cells,
@@ -328,7 +431,9 @@ pub fn run(settings: &BenchSettings) -> Result<BenchTable, EffectError> {
             settings.cpu_clock,
         )?);
     }
+    let morph = if settings.shots { Some(morph(&tess, &tracks, settings)?) } else { None };
     Ok(BenchTable {
+        morph,
         cells: tess.len(),
         // The world's pool has one thread per core when the setting is 0.
         threads: if settings.sim.threads == 0 { cores } else { settings.sim.threads },
@@ -397,6 +502,31 @@ impl std::fmt::Display for BenchTable {
                      {effects:.3}"
                 )?;
             }
+        }
+        if let Some(m) = &self.morph {
+            writeln!(
+                f,
+                "morph: {} cells into {} over {:.2} s of animation ({} steps): matching depth \
+                 {:.1} ms, spatial {:.1} ms; effect median {:.3} ms/step (mean {:.3}, max {:.3}); \
+                 shapes of every cell {:.1} ms, evaluated at one instant {:.1} ms",
+                m.cells.0,
+                m.cells.1,
+                m.seconds,
+                m.steps,
+                m.matching_ms.0,
+                m.matching_ms.1,
+                m.per_step.median,
+                m.per_step.mean,
+                m.per_step.max,
+                m.shapes_ms,
+                m.evaluate_ms
+            )?;
+            writeln!(
+                f,
+                "  morph stage {:.3} s per second of animation (matching, effect steps, shapes; \
+                 goal <= 0.5 s)",
+                m.per_animation_second
+            )?;
         }
         Ok(())
     }

@@ -8,7 +8,8 @@
 //! - [`cvt`]: the CVT from a mesh, 5000 and 14455 cells, with quality and the voxel baseline;
 //! - [`track`]: per-frame capture, CVT and fit of the built-in runner, and the accuracy;
 //! - [`sim`]: simulation steps with the cells attached among props, then all released;
-//! - [`effects`]: heat diffusion per step and two whole shots, each effect's cost apart;
+//! - [`effects`]: heat diffusion per step, two whole shots, each effect's cost apart, and
+//!   the morph stage;
 //! - [`pipeline`]: a scene from nothing, from the warm cache and with one effect changed;
 //! - [`long_take`]: a take of thousands of frames through the whole pipeline: memory and
 //!   time per frame along it;

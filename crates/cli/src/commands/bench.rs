@@ -34,8 +34,8 @@ pub enum What {
     /// A take of thousands of frames through the whole pipeline: each stage's time per frame
     /// at the start and the end of the take, and the peak resident memory.
     LongTake(LongTakeArgs),
-    /// Effects: heat diffusion per step, and two whole shots (erosion with gravity pull,
-    /// pendulum with rupture) with each effect's cost beside the physics'.
+    /// Effects: heat diffusion per step, two whole shots (erosion with gravity pull, pendulum
+    /// with rupture) with each effect's cost beside the physics', and the morph stage.
     Effects(EffectsArgs),
 }
 
