@@ -273,6 +273,24 @@ impl std::fmt::Display for BenchFigures {
                 split.touching
             )?;
         }
+        writeln!(
+            f,
+            "rapier by phase, medians ms: broad phase / narrow phase / islands / solver / integrate / ccd"
+        )?;
+        for (name, split) in [("attached", self.attached_split), ("released", self.released_split)]
+        {
+            let r = split.rapier;
+            writeln!(
+                f,
+                "{name:<10} {:.2} / {:.2} / {:.2} / {:.2} / {:.2} / {:.2}",
+                r.broad_phase_ms,
+                r.narrow_phase_ms,
+                r.islands_ms,
+                r.solver_ms,
+                r.integrate_ms,
+                r.ccd_ms
+            )?;
+        }
         let [median, p99, max] = self.released_overlap_mm;
         write!(
             f,

@@ -135,5 +135,5 @@ pub use run::{RunSettings, simulate};
 pub use settings::{CollisionSettings, Material, RecallSettings, SimSettings};
 pub use timing::StepStats;
 pub use world::{
-    BodyControls, BodyStates, ControlsMut, CopySpec, PropStates, SimWorld, StepReport,
+    BodyControls, BodyStates, ControlsMut, CopySpec, PropStates, RapierPhases, SimWorld, StepReport,
 };

@@ -1,7 +1,7 @@
 //! Summaries of per-step times: what a shot reports about where its time went (the effects'
 //! costs, the simulation's phases), and what the benchmarks print.
 
-use crate::StepReport;
+use crate::{RapierPhases, StepReport};
 
 /// Statistics of per-step times, milliseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -45,6 +45,14 @@ impl StepReport {
             readback_ms: median(|s| s.readback_ms),
             pairs: median(|s| s.pairs as f64) as usize,
             touching: median(|s| s.touching as f64) as usize,
+            rapier: RapierPhases {
+                broad_phase_ms: median(|s| s.rapier.broad_phase_ms),
+                narrow_phase_ms: median(|s| s.rapier.narrow_phase_ms),
+                islands_ms: median(|s| s.rapier.islands_ms),
+                solver_ms: median(|s| s.rapier.solver_ms),
+                integrate_ms: median(|s| s.rapier.integrate_ms),
+                ccd_ms: median(|s| s.rapier.ccd_ms),
+            },
         }
     }
 }

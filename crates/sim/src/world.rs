@@ -188,6 +188,28 @@ pub struct StepReport {
     pub pairs: usize,
     /// Pairs that were touching.
     pub touching: usize,
+    /// Where rapier's step went, by phase (rapier's own timers).
+    pub rapier: RapierPhases,
+}
+
+/// rapier's step by phase, milliseconds, as rapier's counters measure it (its `profiler`
+/// feature). The phases add up to most of [`StepReport::physics_ms`]; the rest is rapier's
+/// bookkeeping between them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RapierPhases {
+    /// Finding the pairs of colliders whose boxes overlap (the BVH), refitting it after the
+    /// bodies moved included.
+    pub broad_phase_ms: f64,
+    /// Contact manifolds of the overlapping pairs (the convex-convex tests).
+    pub narrow_phase_ms: f64,
+    /// Building the islands of touching bodies and collecting their constraints.
+    pub islands_ms: f64,
+    /// Solving the contact and joint constraints (every substep).
+    pub solver_ms: f64,
+    /// Integrating velocities and positions and moving the colliders.
+    pub integrate_ms: f64,
+    /// Continuous collision detection.
+    pub ccd_ms: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -650,12 +672,25 @@ impl SimWorld {
         let (pairs, touching) = self.read_back();
         self.update_sunk();
         let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
+        let c = &self.physics.physics_pipeline.counters;
+        let detection = c.stages.collision_detection_time.time_ms();
+        let narrow = c.cd.narrow_phase_time.time_ms();
+        let rapier = RapierPhases {
+            broad_phase_ms: (detection - narrow).max(0.0),
+            narrow_phase_ms: narrow,
+            islands_ms: c.stages.island_construction_time.time_ms()
+                + c.stages.island_constraints_collection_time.time_ms(),
+            solver_ms: c.stages.solver_time.time_ms(),
+            integrate_ms: c.stages.update_time.time_ms(),
+            ccd_ms: c.stages.ccd_time.time_ms(),
+        };
         self.timings = StepReport {
             recall_ms: ms(start, recalled),
             physics_ms: ms(recalled, stepped),
             readback_ms: ms(stepped, std::time::Instant::now()),
             pairs,
             touching,
+            rapier,
         };
         Ok(())
     }

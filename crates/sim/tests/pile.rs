@@ -16,7 +16,22 @@ fn released_runner_piles_up_without_ejections() {
     let mut fastest_after_impact = 0.0f32;
     for step in 0..100 {
         world.step().unwrap();
+        // Each step says where rapier's time went: the phases are measured (a pile has
+        // contacts to compute and solve) and lie within the whole step.
+        let report = world.last_step();
+        let r = report.rapier;
+        let phases = [
+            r.broad_phase_ms,
+            r.narrow_phase_ms,
+            r.islands_ms,
+            r.solver_ms,
+            r.integrate_ms,
+            r.ccd_ms,
+        ];
+        assert!(phases.iter().all(|t| t.is_finite() && *t >= 0.0), "{r:?}");
+        assert!(phases.iter().sum::<f64>() <= report.physics_ms * 1.01 + 0.05, "{report:?}");
         if step >= 50 {
+            assert!(report.touching > 0 && r.narrow_phase_ms > 0.0 && r.solver_ms > 0.0, "{r:?}");
             let b = world.bodies();
             fastest_after_impact =
                 b.linvel.iter().map(|v| v.length()).fold(fastest_after_impact, f32::max);
