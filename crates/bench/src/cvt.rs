@@ -13,7 +13,7 @@ use tessera_cvt::baseline::marching_cubes_baseline;
 use tessera_cvt::metrics::{
     Quality, mesh_surface_distance, quality, tessellation_surface_distance,
 };
-use tessera_cvt::{CvtSettings, Device, Shape, ShapeSettings, tessellate};
+use tessera_cvt::{CvtPhases, CvtSettings, Device, Shape, ShapeSettings, tessellate};
 
 use crate::BenchError;
 use crate::stats::{median, time_runs};
@@ -83,13 +83,16 @@ pub struct CvtRow {
     pub quality: Option<Quality>,
     /// Mean distance from the surface samples to the cells' boundary surface, metres.
     pub mean_distance: f64,
+    /// Median seconds of each phase over the runs (`None` for the baseline): building the
+    /// shape from the mesh, then the CVT's own (sites, evaluator, iterations, output).
+    pub phases: Option<(f64, CvtPhases)>,
 }
 
 impl CvtRow {
     /// The table's header line.
     pub fn header() -> String {
         format!(
-            "{:<20} {:>6} {:>4} {:>9} {:>11} {:>8} {:>8} {:>6} {:>6} {:>8} {:>11}",
+            "{:<20} {:>6} {:>4} {:>9} {:>11} {:>8} {:>8} {:>6} {:>6} {:>8} {:>11}  {}",
             "shape",
             "cells",
             "it",
@@ -100,7 +103,8 @@ impl CvtRow {
             "14f %",
             "CV",
             "vol rat",
-            "mean dist"
+            "mean dist",
+            "(shape / sites / iterations / output s, medians)"
         )
     }
 }
@@ -108,6 +112,14 @@ impl CvtRow {
 impl std::fmt::Display for CvtRow {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let it = self.iterations.map_or_else(|| "MC".to_string(), |i| i.to_string());
+        let phases = self.phases.map_or(String::new(), |(shape, p)| {
+            format!(
+                "  ({shape:.3} / {:.3} / {:.3} / {:.3})",
+                p.sites + p.evaluator,
+                p.optimize,
+                p.output
+            )
+        });
         match (&self.quality, self.energy) {
             (Some(q), Some(energy)) => write!(
                 f,
@@ -123,7 +135,8 @@ impl std::fmt::Display for CvtRow {
                 q.volume_cv,
                 q.volume_ratio,
                 self.mean_distance
-            ),
+            )
+            .and_then(|()| f.write_str(&phases)),
             _ => write!(
                 f,
                 "{:<20} {:>6} {:>4} {:>9.3} {:>11} {:>8} {:>8} {:>6} {:>6} {:>8} {:>11.4e}",
@@ -192,9 +205,12 @@ pub fn run(
         let points = shape.sample_surface(settings.points, 7);
         for &cells in &settings.cells {
             for &iterations in &settings.iterations {
+                let mut phases = Vec::new();
                 let (seconds, last) = time_runs(settings.runs, || {
                     // From the mesh: the shape's build is part of the time.
+                    let built = Instant::now();
                     let shape = Shape::from_mesh(mesh, &shape_settings)?;
+                    let shape_s = built.elapsed().as_secs_f64();
                     let mut s = CvtSettings {
                         cells,
                         seed: 1,
@@ -202,8 +218,19 @@ pub fn run(
                         ..Default::default()
                     };
                     s.optimizer.iterations = iterations;
-                    tessellate(&shape, &s)
+                    let result = tessellate(&shape, &s)?;
+                    phases.push((shape_s, result.phases));
+                    Ok::<_, BenchError>(result)
                 })?;
+                let phase = |f: fn(&(f64, CvtPhases)) -> f64| {
+                    median(&phases.iter().map(f).collect::<Vec<_>>())
+                };
+                let phases = CvtPhases {
+                    sites: phase(|(_, p)| p.sites),
+                    evaluator: phase(|(_, p)| p.evaluator),
+                    optimize: phase(|(_, p)| p.optimize),
+                    output: phase(|(_, p)| p.output),
+                };
                 push(CvtRow {
                     shape: name.clone(),
                     cells,
@@ -212,6 +239,7 @@ pub fn run(
                     energy: Some(last.energy),
                     quality: Some(quality(&last.tessellation, shape.volume())),
                     mean_distance: tessellation_surface_distance(&last.tessellation, &points).mean,
+                    phases: Some((phase(|(s, _)| *s), phases)),
                 });
             }
             let start = Instant::now();
@@ -224,6 +252,7 @@ pub fn run(
                 energy: None,
                 quality: None,
                 mean_distance: mesh_surface_distance(&mc.surface, &points).mean,
+                phases: None,
             });
         }
     }

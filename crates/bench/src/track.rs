@@ -5,7 +5,8 @@
 //! solve on the template's patch graph, block-sparse against a dense Cholesky.
 //!
 //! The loop is the library's: [`tessera_track::track`] with an observation callback, each
-//! frame tessellated by [`tessera_pipeline::run::tessellate_frame`], as the pipeline does.
+//! frame tessellated as the pipeline's [`tessera_pipeline::run::tessellate_frame`] does
+//! (through [`tessera_cvt::tessellate_surface`], which also says where the time went).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -16,7 +17,9 @@ use tessera_capture::{
     ground_truth,
 };
 use tessera_core::Rng;
-use tessera_cvt::CvtSettings;
+use tessera_cvt::{
+    CloudShapeSettings, CvtPhases, CvtSettings, FrameProfile, FrameSurface, tessellate_surface,
+};
 use tessera_pipeline::run::{tessellate_frame, without_clutter};
 use tessera_track::sparse::{BlockPattern, BlockSystem};
 use tessera_track::{
@@ -98,6 +101,9 @@ pub struct TrackBench {
     pub capture_s: Vec<f64>,
     /// One frame's Poisson reconstruction and CVT, seconds per frame.
     pub cvt_s: Vec<f64>,
+    /// Where each frame's reconstruction and CVT went (before the CVT, and the CVT's own
+    /// phases), per frame.
+    pub cvt_profile: Vec<(FrameProfile, CvtPhases)>,
     /// One frame's fit, seconds per frame.
     pub fit_s: Vec<f64>,
     /// Of which the association (E-steps).
@@ -163,7 +169,7 @@ pub fn run(
     )?;
     let template_build_s = start.elapsed().as_secs_f64();
 
-    let (mut capture_s, mut cvt_s) = (Vec::new(), Vec::new());
+    let (mut capture_s, mut cvt_s, mut cvt_profile) = (Vec::new(), Vec::new(), Vec::new());
     let last_cvt_s = std::cell::Cell::new(0.0);
     let (mut fit_s, mut association_s, mut solve_s) = (Vec::new(), Vec::new(), Vec::new());
     let mut observations = |i: usize| -> Result<_, BenchError> {
@@ -174,9 +180,17 @@ pub fn run(
         let start = Instant::now();
         let mut s = cvt.for_frame(number);
         s.optimizer.iterations = settings.cvt_iterations;
-        let cells = tessellate_frame(&captured, &s)?;
+        // What the pipeline's `tessellate_frame` does, keeping the profile.
+        let frame = tessellate_surface(
+            FrameSurface::Cloud(&captured),
+            &CloudShapeSettings::default(),
+            &s,
+            &mut |_| {},
+        )?;
         last_cvt_s.set(start.elapsed().as_secs_f64());
         cvt_s.push(last_cvt_s.get());
+        cvt_profile.push((frame.profile, frame.result.phases));
+        let cells = frame.result.tessellation;
         Ok(observe(Some(&cells), &captured, number, &ObserveSettings::default())?)
     };
     let mut fitted = |report: &FrameReport| {
@@ -204,6 +218,7 @@ pub fn run(
         solve: solve_figures(&template, settings.solve_runs),
         capture_s,
         cvt_s,
+        cvt_profile,
         fit_s,
         association_s,
         solve_s,
@@ -291,6 +306,21 @@ impl std::fmt::Display for TrackBench {
         row("template: patches (k-medoids) and surface points", &[self.template_build_s])?;
         row("capture one frame (scan; floor and strays out)", &self.capture_s)?;
         row(&format!("per-frame CVT (Poisson + {} iterations)", s.cvt_iterations), &self.cvt_s)?;
+        let p = &self.cvt_profile;
+        let phase = |f: fn(&(FrameProfile, CvtPhases)) -> f64| p.iter().map(f).collect::<Vec<_>>();
+        row("  of which the surface reconstruction", &phase(|(r, _)| r.reconstruction))?;
+        row("    normals estimated", &phase(|(r, _)| r.normals))?;
+        row("    Poisson set-up (grid, weights, levels)", &phase(|(r, _)| r.poisson_setup))?;
+        row("    Poisson solve (multigrid CG)", &phase(|(r, _)| r.poisson_solve))?;
+        row("    surface extraction (marching tetrahedra)", &phase(|(r, _)| r.extraction))?;
+        row("  of which the shape (checks, inside-test structure)", &phase(|(r, _)| r.shape))?;
+        row("  of which the CVT's initial sites", &phase(|(_, c)| c.sites))?;
+        row("  of which the CVT's evaluator set-up", &phase(|(_, c)| c.evaluator))?;
+        row(
+            &format!("  of which the CVT's {} iterations", s.cvt_iterations),
+            &phase(|(_, c)| c.optimize),
+        )?;
+        row("  of which the cells' output", &phase(|(_, c)| c.output))?;
         row("fit one frame", &self.fit_s)?;
         row("  of which association (E-steps)", &self.association_s)?;
         row("  of which block Cholesky solves", &self.solve_s)?;

@@ -1,6 +1,8 @@
 //! Shapes from oriented point clouds: screened Poisson reconstruction (tessera-surface) of a
 //! closed surface, then the mesh path.
 
+use std::time::Instant;
+
 use tessera_core::PointCloud;
 use tessera_surface::{PoissonSettings, ReconstructionStats, SurfaceError, reconstruct};
 
@@ -25,6 +27,12 @@ pub struct CloudReport {
     pub warnings: Vec<String>,
     /// Sizes and timings of the reconstruction.
     pub stats: ReconstructionStats,
+    /// Seconds of the whole reconstruction (its phases in `stats`, and what lies between
+    /// them: leaving out the strays and the floor, dropping small pieces).
+    pub reconstruction_seconds: f64,
+    /// Seconds building the shape from the reconstructed surface (checks, the inside test's
+    /// acceleration structure).
+    pub shape_seconds: f64,
 }
 
 impl Shape {
@@ -47,6 +55,7 @@ impl Shape {
         if cloud.len() < MIN_CLOUD_POINTS {
             return Err(CvtError::TooFewPoints { points: cloud.len(), needed: MIN_CLOUD_POINTS });
         }
+        let start = Instant::now();
         let rec = reconstruct(cloud, &settings.poisson).map_err(|e| match e {
             SurfaceError::TooFewPoints { .. } => {
                 CvtError::TooFewPoints { points: cloud.len(), needed: MIN_CLOUD_POINTS }
@@ -57,11 +66,20 @@ impl Shape {
         // vertices that marching tetrahedra places a hair apart where the surface passes
         // near a grid node, folding two sheets onto one edge (issue 18: frame 6 of a 200 000
         // point capture, after `tessera cvt --weld 1e-6`).
+        let reconstructed = Instant::now();
         let shape = Shape::from_mesh(
             &rec.mesh,
             &ShapeSettings { weld_tolerance: 0.0, ..settings.shape.clone() },
         )?;
-        Ok((shape, CloudReport { warnings: rec.warnings, stats: rec.stats }))
+        Ok((
+            shape,
+            CloudReport {
+                warnings: rec.warnings,
+                stats: rec.stats,
+                reconstruction_seconds: (reconstructed - start).as_secs_f64(),
+                shape_seconds: reconstructed.elapsed().as_secs_f64(),
+            },
+        ))
     }
 }
 

@@ -2,6 +2,8 @@
 //! `tessera cvt`, `tessera track`, the benchmarks) calls for a frame, whether the capture
 //! delivered a mesh or a point cloud.
 
+use std::time::Instant;
+
 use tessera_core::{FrameGeometry, PointCloud, TriMesh};
 
 use crate::{
@@ -38,6 +40,26 @@ pub struct FrameCells {
     /// What the reconstruction warned about (normals estimated, parts dropped), empty for a
     /// mesh.
     pub warnings: Vec<String>,
+    /// Where the frame's time went before the CVT (the CVT's own phases are in
+    /// `result.phases`).
+    pub profile: FrameProfile,
+}
+
+/// Where a frame's time went before its CVT, seconds (wall clock).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameProfile {
+    /// The reconstruction of a cloud's surface, whole (zero for a mesh).
+    pub reconstruction: f64,
+    /// Of which estimating normals (zero when the cloud had them).
+    pub normals: f64,
+    /// Of which the Poisson system's set-up (grid, weights, right-hand side, levels).
+    pub poisson_setup: f64,
+    /// Of which the Poisson solve.
+    pub poisson_solve: f64,
+    /// Of which extracting the surface (marching tetrahedra).
+    pub extraction: f64,
+    /// Building the shape from the surface (checks, the inside test's structure).
+    pub shape: f64,
 }
 
 /// Tessellates one frame: builds its shape (a cloud's surface reconstructed first, after
@@ -53,14 +75,28 @@ pub fn tessellate_surface(
     settings: &CvtSettings,
     on_iteration: &mut dyn FnMut(&IterationReport),
 ) -> Result<FrameCells, CvtError> {
-    let (shape, warnings) = match surface {
-        FrameSurface::Mesh(mesh) => (Shape::from_mesh(mesh, &shape_settings.shape)?, Vec::new()),
+    let (shape, warnings, profile) = match surface {
+        FrameSurface::Mesh(mesh) => {
+            let start = Instant::now();
+            let shape = Shape::from_mesh(mesh, &shape_settings.shape)?;
+            let profile =
+                FrameProfile { shape: start.elapsed().as_secs_f64(), ..Default::default() };
+            (shape, Vec::new(), profile)
+        }
         FrameSurface::Cloud(cloud) => {
             check_cells_for_cloud(cloud, settings.cells)?;
             let (shape, report) = Shape::from_cloud(cloud, shape_settings)?;
-            (shape, report.warnings)
+            let profile = FrameProfile {
+                reconstruction: report.reconstruction_seconds,
+                normals: report.stats.normals_seconds,
+                poisson_setup: report.stats.setup_seconds,
+                poisson_solve: report.stats.solve_seconds,
+                extraction: report.stats.extract_seconds,
+                shape: report.shape_seconds,
+            };
+            (shape, report.warnings, profile)
         }
     };
     let result = tessellate_with(&shape, settings, on_iteration)?;
-    Ok(FrameCells { result, shape_volume: shape.volume(), warnings })
+    Ok(FrameCells { result, shape_volume: shape.volume(), warnings, profile })
 }

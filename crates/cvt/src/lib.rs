@@ -64,7 +64,7 @@ pub mod tessellate;
 pub use cloud::{CloudReport, CloudShapeSettings, check_cells_for_cloud};
 pub use error::CvtError;
 pub use evaluate::{CpuEvaluator, EvalStats, Evaluation, Evaluator};
-pub use frame::{FrameCells, FrameSurface, tessellate_surface};
+pub use frame::{FrameCells, FrameProfile, FrameSurface, tessellate_surface};
 pub use optimize::{IterationReport, optimize};
 pub use settings::{
     CvtSettings, Device, GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings, Method,
@@ -72,5 +72,5 @@ pub use settings::{
 };
 pub use shape::{Shape, ShapeReport, ShapeSettings};
 pub use tessellate::{
-    CvtResult, OutputStats, clipped_voronoi, random_sites, tessellate, tessellate_with,
+    CvtPhases, CvtResult, OutputStats, clipped_voronoi, random_sites, tessellate, tessellate_with,
 };

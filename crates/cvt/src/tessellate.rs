@@ -53,8 +53,23 @@ pub struct CvtResult {
     pub output_stats: OutputStats,
     /// Seconds for the whole run (sites, optimisation and output).
     pub seconds: f64,
+    /// Where those seconds went.
+    pub phases: CvtPhases,
     /// What evaluated the energy and gradient: `cpu`, or `gpu: ` and the adapter.
     pub evaluator: String,
+}
+
+/// Where a CVT run's time went, seconds (wall clock).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CvtPhases {
+    /// Placing the initial sites.
+    pub sites: f64,
+    /// Setting the energy evaluator up (on a GPU: the device and its buffers).
+    pub evaluator: f64,
+    /// The optimisation's iterations (energy and gradient evaluations, line searches).
+    pub optimize: f64,
+    /// The output pass: every cell's polyhedron, neighbours and mass properties.
+    pub output: f64,
 }
 
 /// `n` random sites uniformly inside the shape (rejection in the bounding box), seeded.
@@ -109,22 +124,33 @@ pub fn tessellate_with(
     let start = Instant::now();
     settings.validate()?;
     let mut sites = random_sites(shape, settings.cells, settings.seed)?;
+    let placed = Instant::now();
     let mut evaluator = AnyEvaluator::new(shape, settings)?;
+    let ready = Instant::now();
     let mut current = Evaluation::default();
     let history = if settings.optimizer.iterations > 0 {
         optimize(&mut evaluator, &mut sites, &mut current, &settings.optimizer, callback)?
     } else {
         Vec::new()
     };
+    let optimized = Instant::now();
     let (tessellation, energy, eval_stats, output_stats) =
         build_tessellation(shape, &sites, &settings.voronoi, evaluator.hints())?;
+    let done = Instant::now();
+    let phases = CvtPhases {
+        sites: (placed - start).as_secs_f64(),
+        evaluator: (ready - placed).as_secs_f64(),
+        optimize: (optimized - ready).as_secs_f64(),
+        output: (done - optimized).as_secs_f64(),
+    };
     Ok(CvtResult {
         tessellation,
         history,
         energy,
         eval_stats,
         output_stats,
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: (done - start).as_secs_f64(),
+        phases,
         evaluator: evaluator.describe(),
     })
 }

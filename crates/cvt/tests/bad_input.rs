@@ -4,8 +4,9 @@
 use glam::{DVec3, Vec3};
 use tessera_core::{PointCloud, TriMesh};
 use tessera_cvt::{
-    CloudShapeSettings, CvtError, CvtSettings, Shape, ShapeSettings, VoronoiSettings,
+    CloudShapeSettings, CvtError, CvtSettings, FrameSurface, Shape, ShapeSettings, VoronoiSettings,
     check_cells_for_cloud, clipped_voronoi, primitives, random_sites, tessellate,
+    tessellate_surface,
 };
 
 #[test]
@@ -128,4 +129,22 @@ fn cloud_path_builds_a_shape() {
     // The reconstructed surface is faceted: hulls bridge its small dents.
     let rel = r.tessellation.total_volume() / shape.volume() - 1.0;
     assert!((0.0..0.05).contains(&rel), "{rel}");
+
+    // The same frame through the front ends' call, which says where its time went: each
+    // phase measured, the parts within their whole.
+    let frame = tessellate_surface(
+        FrameSurface::Cloud(&cloud),
+        &CloudShapeSettings::default(),
+        &s,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(frame.result.tessellation, r.tessellation, "the same cells either way");
+    let p = frame.profile;
+    let parts = p.normals + p.poisson_setup + p.poisson_solve + p.extraction;
+    assert!(p.poisson_solve > 0.0 && p.shape > 0.0 && parts <= p.reconstruction, "{p:?}");
+    let c = frame.result.phases;
+    assert!(c.optimize > 0.0 && c.output > 0.0, "{c:?}");
+    let sum = c.sites + c.evaluator + c.optimize + c.output;
+    assert!(sum <= frame.result.seconds * (1.0 + 1e-9) + 1e-9, "{c:?}");
 }
