@@ -110,4 +110,14 @@ fn bad_scenes_and_options_exit_with_status_2_naming_key_and_line() {
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     let out = tessera(dir.path(), &["run", "missing.toml"]);
     assert_ne!(out.status.code(), Some(0));
+
+    // A morph without the performance to morph into: refused before anything runs.
+    let dir = tempfile::tempdir().unwrap();
+    let morph = TINY.replace("kind = \"erosion\"\nspeed = 0.2", "kind = \"morph\"");
+    assert!(morph.contains("kind = \"morph\""));
+    std::fs::write(dir.path().join("morph.toml"), &morph).unwrap();
+    let out = tessera(dir.path(), &["run", "morph.toml"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("a morph needs the performance to morph into"), "{}", text(&out));
+    assert!(!dir.path().join("out").exists(), "nothing is written");
 }
