@@ -60,8 +60,8 @@ pub struct ExportInput<'a> {
     pub recording: &'a SimRecording,
     /// Optional per-body attributes (colours).
     pub attributes: Option<&'a BodyAttributes>,
-    /// A morph's changing shapes (the per-frame meshes and the USD carry them; the glTF and
-    /// the VAT keep each body's cell).
+    /// A morph's changing shapes (the per-frame meshes, the USD and the glTF's node layout
+    /// carry them; the skinned glTF layout and the VAT keep each body's cell).
     pub morph: Option<MorphShapes<'a>>,
 }
 

@@ -2,9 +2,11 @@
 //! each one's polyhedron at a recorded frame (tessera-effects' [`MorphShape`], built once per
 //! body, in the body's rest frame, placed by its recorded pose like any cell).
 //!
-//! The per-frame meshes and the USD carry them (a morphing cell is written with its morph
-//! shape's triangles, its points per frame); the glTF and the VAT, whose cells are rigid
-//! nodes and rigid pieces, keep each body's source cell.
+//! The per-frame meshes, the USD and the glTF's node layout carry them (a morphing cell is
+//! written with its morph shape's triangles: in the USD its points per frame, in the glTF a
+//! mesh of its own with morph targets and animated weights); the skinned glTF layout and the
+//! VAT, whose cells are rigid joints and rigid pieces, keep each body's source cell. Each
+//! exporter builds the shapes it needs (about 0.4 s for 5000 morphing cells on 2 cores).
 
 use rayon::prelude::*;
 use tessera_core::Tessellation;
