@@ -120,4 +120,9 @@ fn bad_scenes_and_options_exit_with_status_2_naming_key_and_line() {
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("a morph needs the performance to morph into"), "{}", text(&out));
     assert!(!dir.path().join("out").exists(), "nothing is written");
+
+    // A window measurement of no time is refused before any window opens.
+    let out = tessera(dir.path(), &["view", "--measure", "0"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("--measure: 0"), "{}", text(&out));
 }

@@ -41,6 +41,7 @@ use crate::renderer::{
     RenderSettings, Renderer, body_colors, read_texture_rgba, save_png,
 };
 use crate::scene::{Scene, SceneSource};
+use crate::window_times::WindowTimes;
 use tessera_core::settings::{SettingVisitor, Walk};
 
 /// What the viewer shows: a tessellation and one frame of per-body data.
@@ -133,6 +134,10 @@ pub struct ViewerOptions {
     pub animate: bool,
     /// Start playing at once (live scenes). Default true.
     pub autoplay: bool,
+    /// Measure the window's frame times for this many seconds once the scene plays (after
+    /// 30 frames drawn), write the report ([`crate::window_times::WindowTimes::report`]) to
+    /// the file and close the window. Default `None`.
+    pub measure: Option<(f64, PathBuf)>,
 }
 
 impl Default for ViewerOptions {
@@ -143,6 +148,7 @@ impl Default for ViewerOptions {
             screenshot_and_exit: None,
             animate: false,
             autoplay: true,
+            measure: None,
         }
     }
 }
@@ -365,6 +371,9 @@ pub struct ViewerApp {
     screenshot_path: String,
     loading: Option<Loading>,
     last_restart: Option<Instant>,
+    window_times: WindowTimes,
+    /// The 3D view's size in pixels, for the measurement's report.
+    view_px: [u32; 2],
 }
 
 /// Frames the simulation may run ahead of the playhead while playing (1.5 s at the default
@@ -417,6 +426,8 @@ impl ViewerApp {
             screenshot_path: "tessera-####.png".into(),
             loading: None,
             last_restart: None,
+            window_times: WindowTimes::default(),
+            view_px: [0, 0],
         }
     }
 
@@ -1001,6 +1012,7 @@ impl ViewerApp {
         let ppp = ui.ctx().pixels_per_point();
         let width = ((rect.width() * ppp).round() as u32).clamp(1, 8192);
         let height = ((rect.height() * ppp).round() as u32).clamp(1, 8192);
+        self.view_px = [width, height];
         if let Err(e) = self.prepare_gpu(rs, width, height) {
             self.error = Some(e.to_string());
             return;
@@ -1350,6 +1362,33 @@ impl ViewerApp {
         self.stats.ui_ms = start.elapsed().as_secs_f32() * 1000.0;
         self.stats.max_ui_ms_since_restart =
             self.stats.max_ui_ms_since_restart.max(self.stats.ui_ms);
+        self.measure_window(ui, start, dt);
+    }
+
+    /// With [`ViewerOptions::measure`], records this frame once the scene plays, and at the
+    /// end of the window writes the report and closes.
+    fn measure_window(&mut self, ui: &egui::Ui, start: Instant, dt: f64) {
+        let Some((seconds, path)) = self.options.measure.clone() else { return };
+        ui.ctx().request_repaint();
+        let playing = match &self.content {
+            Content::Live(_) => self.timeline.playing && self.stats.frames_ready > 0,
+            Content::Fixed(_) => true,
+            Content::Empty => false,
+        };
+        if !playing || self.frames < 30 {
+            return;
+        }
+        let s = &self.stats;
+        self.window_times.record(start, (dt * 1e3) as f32, s.ui_ms, s.render_ms);
+        if self.window_times.elapsed(Instant::now()) >= seconds {
+            let [w, h] = self.view_px;
+            let report = self.window_times.report(seconds, w, h, self.stats.bodies);
+            if let Err(e) = std::fs::write(&path, report) {
+                self.status = format!("could not write {}: {e}", path.display());
+            }
+            self.options.measure = None;
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
     }
 }
 

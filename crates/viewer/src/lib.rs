@@ -57,6 +57,7 @@ pub mod renderer;
 pub mod sample;
 pub mod scene;
 pub mod settings;
+pub mod window_times;
 
 pub use app::{
     Timeline, ViewerApp, ViewerOptions, ViewerScene, ViewerStats, run_live_viewer, run_viewer,
