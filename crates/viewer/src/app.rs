@@ -3,8 +3,8 @@
 //! Layout: a control column on the left (scene, effects, simulation, view, stats), the
 //! timeline along the bottom (play / pause, loop, speed, the frame slider, frame counter and
 //! fps), and the 3D view filling the rest. The renderer draws into an offscreen texture on
-//! eframe's own wgpu device, registered with egui-wgpu as a native texture and painted as an
-//! image. Drag to orbit, right or middle drag (or shift-drag) to pan, scroll to zoom,
+//! eframe's own wgpu device, which egui's paint callback copies into the window texel for
+//! texel ([`crate::view_blit`]: cheaper on a CPU adapter than egui's blended image). Drag to orbit, right or middle drag (or shift-drag) to pan, scroll to zoom,
 //! double-click or "Reset view" to frame the scene again; "follow" keeps a running performer
 //! in view.
 //!
@@ -41,6 +41,7 @@ use crate::renderer::{
     RenderSettings, Renderer, body_colors, read_texture_rgba, save_png,
 };
 use crate::scene::{Scene, SceneSource};
+use crate::view_blit::ViewBlit;
 use crate::window_times::WindowTimes;
 use tessera_core::settings::{SettingVisitor, Walk};
 
@@ -203,7 +204,8 @@ pub fn run_live_viewer(scene: Scene, options: ViewerOptions) -> Result<(), Viewe
 struct Gpu {
     renderer: Renderer,
     target: OffscreenTarget,
-    texture: egui::TextureId,
+    /// The copy of the target into the window (see [`ViewBlit`]).
+    blit: ViewBlit,
 }
 
 /// The playhead.
@@ -960,12 +962,19 @@ impl ViewerApp {
     }
 
     fn save_view(&self, path: &std::path::Path) -> Result<(), ViewerError> {
+        save_png(&self.view_image()?, path)
+    }
+
+    /// The 3D view as last drawn (sRGB-encoded RGBA, the view's size in pixels): what the
+    /// window shows right of the panel and above the timeline, and what `--screenshot` saves.
+    ///
+    /// # Errors
+    /// [`ViewerError::Window`] before the first frame is drawn; the read-back's errors.
+    pub fn view_image(&self) -> Result<crate::image::RgbaImage, ViewerError> {
         let Some(gpu) = &self.gpu else {
             return Err(ViewerError::Window { reason: "no view has been drawn yet".to_owned() });
         };
-        let image =
-            read_texture_rgba(gpu.renderer.device(), gpu.renderer.queue(), &gpu.target.texture)?;
-        save_png(&image, path)
+        read_texture_rgba(gpu.renderer.device(), gpu.renderer.queue(), &gpu.target.texture)
     }
 
     /// Restarts the simulation when the panels changed its settings: at once, or while a
@@ -1012,6 +1021,10 @@ impl ViewerApp {
         let ppp = ui.ctx().pixels_per_point();
         let width = ((rect.width() * ppp).round() as u32).clamp(1, 8192);
         let height = ((rect.height() * ppp).round() as u32).clamp(1, 8192);
+        let scale: f32 =
+            std::env::var("TESSERA_SCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+        let width = ((width as f32 * scale).round() as u32).max(1);
+        let height = ((height as f32 * scale).round() as u32).max(1);
         self.view_px = [width, height];
         if let Err(e) = self.prepare_gpu(rs, width, height) {
             self.error = Some(e.to_string());
@@ -1034,9 +1047,8 @@ impl ViewerApp {
             return;
         }
         self.stats.render_ms = started.elapsed().as_secs_f32() * 1000.0;
-        if let Some(gpu) = &self.gpu {
-            let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
-            ui.painter().image(gpu.texture, rect, uv, egui::Color32::WHITE);
+        if let Some(copy) = self.gpu.as_ref().and_then(|gpu| gpu.blit.callback(rect)) {
+            ui.painter().add(copy);
         }
         self.frames += 1;
         if let Some((after, path)) = self.options.screenshot_and_exit.clone()
@@ -1131,8 +1143,9 @@ impl ViewerApp {
         width: u32,
         height: u32,
     ) -> Result<(), ViewerError> {
-        // egui-wgpu blends in gamma space and wants native textures in Rgba8Unorm holding
-        // sRGB-encoded bytes; the renderer encodes them itself for a non-sRGB format.
+        // The target holds sRGB-encoded bytes in Rgba8Unorm (the renderer encodes them itself
+        // for a non-sRGB format): the window copy passes them on to egui's usual non-sRGB
+        // framebuffer as they are (see `ViewBlit`), and screenshots read them back as is.
         let format = wgpu::TextureFormat::Rgba8Unorm;
         match &mut self.gpu {
             None => {
@@ -1144,21 +1157,13 @@ impl ViewerApp {
                     renderer.set_tessellation(&scene.tessellation)?;
                 }
                 let target = OffscreenTarget::new(&rs.device, width, height, format)?;
-                let texture = rs.renderer.write().register_native_texture(
-                    &rs.device,
-                    &target.view,
-                    wgpu::FilterMode::Linear,
-                );
-                self.gpu = Some(Gpu { renderer, target, texture });
+                let mut blit = ViewBlit::new(&rs.device, rs.target_format);
+                blit.set_texture(&rs.device, &target.view);
+                self.gpu = Some(Gpu { renderer, target, blit });
             }
             Some(gpu) if gpu.target.width != width || gpu.target.height != height => {
                 gpu.target = OffscreenTarget::new(&rs.device, width, height, format)?;
-                rs.renderer.write().update_egui_texture_from_wgpu_texture(
-                    &rs.device,
-                    &gpu.target.view,
-                    wgpu::FilterMode::Linear,
-                    gpu.texture,
-                );
+                gpu.blit.set_texture(&rs.device, &gpu.target.view);
             }
             Some(_) => {}
         }

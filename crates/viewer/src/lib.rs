@@ -57,6 +57,7 @@ pub mod renderer;
 pub mod sample;
 pub mod scene;
 pub mod settings;
+mod view_blit;
 pub mod window_times;
 
 pub use app::{

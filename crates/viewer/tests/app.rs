@@ -41,6 +41,34 @@ fn the_view_shows_the_renderers_image_and_the_panel_acts_on_it() {
     }
     eprintln!("{coloured} patch-coloured pixels on screen");
     assert!(coloured > 300, "the figure is not on screen ({coloured} coloured pixels)");
+    // The window shows the renderer's image itself, pixel for pixel (the copy into egui's
+    // render pass loads each texel once; an sRGB window format would decode and re-encode
+    // it). The harness keeps a margin around the app: the view lies within 16 pixels of the
+    // bottom right corner.
+    let view = harness.state().view_image().unwrap();
+    assert!(view.width() > 250 && view.height() > 350, "{}x{}", view.width(), view.height());
+    let off_by = |x0: u32, y0: u32| {
+        let mut off_by = [0usize; 3];
+        for (x, y, p) in view.enumerate_pixels() {
+            let q = image.get_pixel(x0 + x, y0 + y).0;
+            let d = (0..3).map(|k| p.0[k].abs_diff(q[k])).max().unwrap_or(0) as usize;
+            off_by[d.min(2)] += 1;
+        }
+        off_by
+    };
+    let (right, bottom) = (image.width() - view.width(), image.height() - view.height());
+    let (x0, y0, counts) = (right.saturating_sub(16)..=right)
+        .flat_map(|x| (bottom.saturating_sub(16)..=bottom).map(move |y| (x, y)))
+        .map(|(x, y)| (x, y, off_by(x, y)))
+        .max_by_key(|(_, _, c)| c[0])
+        .unwrap();
+    eprintln!(
+        "view {}x{} at ({x0}, {y0}) on screen: {counts:?} pixels off by 0, 1, more",
+        view.width(),
+        view.height()
+    );
+    assert_eq!(counts[2], 0, "pixels of the view differ on screen");
+    assert!(counts[1] * 100 <= counts[0], "{counts:?}");
     // The bottom right of the view is ground; switched off, it becomes background.
     let corner = |img: &image::RgbaImage| img.get_pixel(img.width() - 20, img.height() - 20).0;
     let ground = corner(&image);
