@@ -197,6 +197,10 @@ fn run(
         ));
         configs.push(("no enclosed-cell culling", RenderSettings { cull_enclosed: false, ..base }));
         configs.push((
+            "no turned-away face culling",
+            RenderSettings { cull_turned_away: false, ..base },
+        ));
+        configs.push((
             "no contact shadow",
             RenderSettings { shadows: false, contact_shadow: false, ..base },
         ));

@@ -608,6 +608,60 @@ fn enclosed_cells_are_skipped_without_changing_the_picture() {
 }
 
 #[test]
+fn faces_turned_away_are_left_out_without_changing_the_picture() {
+    let Some(gpu) = gpu() else { return };
+    let tess = tessellation();
+    let n = tess.len();
+    let mut r = renderer(gpu, wgpu::TextureFormat::Rgba8UnormSrgb);
+    r.settings.ground = true;
+    // Turned and moved cells, some released (never enclosed): every cell's pose counts.
+    let poses = scattered_poses(tess);
+    let states: Vec<CellState> = (0..n)
+        .map(|c| if c % 3 == 0 { CellState::default() } else { CellState::ATTACHED })
+        .collect();
+    let frame = Frame { poses: &poses, states: &states, ..Frame::default() };
+    let bounds = r.scene_bounds(&frame).unwrap();
+    let target =
+        tessera_viewer::renderer::OffscreenTarget::new(&gpu.device, W, H, r.format()).unwrap();
+    for (view, camera) in [
+        ("framed", Camera::frame_bounds(&bounds)),
+        ("close, from above", {
+            let mut c = Camera::frame_bounds(&bounds);
+            c.orbit(0.7, 0.5);
+            c.zoom(0.4);
+            c
+        }),
+    ] {
+        for shadows in [false, true] {
+            r.settings.shadows = shadows;
+            r.settings.cull_turned_away = true;
+            let culled = r.render_to_image(&frame, &camera, W, H).unwrap();
+            let stats = r.render(&frame, &camera, &target.view).unwrap();
+            r.settings.cull_turned_away = false;
+            let full = r.render_to_image(&frame, &camera, W, H).unwrap();
+            let all = r.render(&frame, &camera, &target.view).unwrap();
+            let differ = culled.pixels().zip(full.pixels()).filter(|(a, b)| a != b).count();
+            eprintln!(
+                "{view}, shadows {shadows}: {} of {} triangles turned away; {differ} pixels differ",
+                stats.cell_triangles_turned_away, all.cell_triangles
+            );
+            assert_eq!(stats.cell_triangles + stats.cell_triangles_turned_away, all.cell_triangles);
+            assert_eq!(all.cell_triangles_turned_away, 0);
+            // About half of a closed convex cell faces away from any eye outside it.
+            assert!(
+                stats.cell_triangles_turned_away * 10 > all.cell_triangles * 3,
+                "{} of {}",
+                stats.cell_triangles_turned_away,
+                all.cell_triangles
+            );
+            // The rasteriser culls the same faces: only triangles seen exactly edge-on may
+            // differ, and those cover no pixel centre.
+            assert_eq!(differ, 0, "{view}, shadows {shadows}");
+        }
+    }
+}
+
+#[test]
 fn contact_shadow_darkens_the_ground_under_a_low_body_only() {
     let Some(gpu) = gpu() else { return };
     let tess = tessera_viewer::sample::block_tessellation(Vec3::splat(0.3), 0.1);

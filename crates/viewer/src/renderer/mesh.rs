@@ -39,6 +39,37 @@ pub(crate) struct CellGeometry {
     pub enclosure_start: Vec<u32>,
     /// See `enclosure_start`.
     pub enclosure: Vec<u32>,
+    /// Every face's plane and triangles, cell after cell (cell `c`'s are
+    /// `faces[face_start[c]..face_start[c + 1]]`), for culling faces turned away from the
+    /// camera before the upload.
+    pub faces: Vec<FacePlane>,
+    /// See `faces`.
+    pub face_start: Vec<u32>,
+}
+
+/// One face of a cell: its plane in the cell's rest frame (relative to the centroid) and
+/// where its triangles are in [`CellGeometry::indices`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FacePlane {
+    /// Unit normal following the face's winding (counter-clockwise seen from the side the
+    /// pipeline draws), zero for a degenerate face.
+    pub normal: Vec3,
+    /// The least `normal . p` over the face's corners (the plane's offset for a flat face).
+    pub offset: f32,
+    /// First index of its triangles.
+    pub first: u32,
+    /// One past its last index.
+    pub end: u32,
+}
+
+impl FacePlane {
+    /// Whether the face is turned away from an eye at `eye_local` (the eye in the cell's rest
+    /// frame, relative to the centroid, with the cell scaled by `scale` about it): the
+    /// rasteriser would cull it. Faces seen edge-on, and degenerate ones, count as facing.
+    pub fn faces_away(&self, eye_local: Vec3, scale: f32) -> bool {
+        let side = self.normal.dot(eye_local) - scale * self.offset;
+        side < -1e-6 * eye_local.length()
+    }
 }
 
 /// Builds the cell buffer of a tessellation.
@@ -60,7 +91,10 @@ pub(crate) fn build_cell_geometry(tess: &Tessellation) -> Result<CellGeometry, V
         enclosure_start: Vec::with_capacity(n + 1),
         enclosure: Vec::with_capacity(polys.face_neighbor.len()),
         index_start: Vec::with_capacity(n + 1),
+        faces: Vec::with_capacity(polys.corners.len() / 4),
+        face_start: Vec::with_capacity(n + 1),
     };
+    geo.face_start.push(0);
     geo.enclosure_start.push(0);
     geo.index_start.push(0);
     for c in 0..n {
@@ -96,15 +130,34 @@ pub(crate) fn build_cell_geometry(tess: &Tessellation) -> Result<CellGeometry, V
                     reason: "a corner names a vertex the cell does not have",
                 });
             }
-            for k in 1..face.len().saturating_sub(1) {
+            if face.len() < 3 {
+                continue;
+            }
+            let first = geo.indices.len() as u32;
+            for k in 1..face.len() - 1 {
                 geo.indices.extend_from_slice(&[
                     base + face[0],
                     base + face[k],
                     base + face[k + 1],
                 ]);
             }
+            // Newell's normal: the winding's orientation, robust for near-planar faces.
+            let at = |k: usize| geo.vertices[(base + face[k % face.len()]) as usize].position;
+            let mut normal = Vec3::ZERO;
+            for k in 0..face.len() {
+                let (a, b) = (Vec3::from_array(at(k)), Vec3::from_array(at(k + 1)));
+                normal += a.cross(b);
+            }
+            let normal = normal.normalize_or_zero();
+            // The nearest corner along the normal: a face is culled only when every corner
+            // (so every triangle of a slightly warped face) is behind the eye's side.
+            let offset = (0..face.len())
+                .map(|k| normal.dot(Vec3::from_array(at(k))))
+                .fold(f32::MAX, f32::min);
+            geo.faces.push(FacePlane { normal, offset, first, end: geo.indices.len() as u32 });
         }
         geo.index_start.push(geo.indices.len() as u32);
+        geo.face_start.push(geo.faces.len() as u32);
         geo.centroids.push(centroid.as_vec3());
         geo.radii.push(radius);
         // Every face against another (existing) cell: the cell is hidden whenever all those

@@ -15,8 +15,11 @@
 //! - It then gathers, on the CPU, the triangles of the cells that are drawn (not hidden, not
 //!   enclosed: [`RenderSettings::cull_enclosed`]) into one index buffer, each layer's cells
 //!   front to back along whichever of +-x, +-y, +-z is closest to the view direction, so the
-//!   depth test rejects hidden fragments before they are shaded. Skipped cells cost no
-//!   vertex work at all; the upload is 12 bytes per drawn triangle.
+//!   depth test rejects hidden fragments before they are shaded. The faces of drawn cells
+//!   turned away from the camera are left out too (a plane test per face with the body's
+//!   pose: [`RenderSettings::cull_turned_away`]); the shadow pass, when it runs, gets every
+//!   face after them. Skipped cells and faces cost no vertex work at all; the upload is 12
+//!   bytes per drawn triangle.
 //! - A shadow-map pass (depth only, orthographic from the light, [`RenderSettings::shadow_map_size`])
 //!   precedes the main pass; cells, props and the ground receive shadows (one bilinear
 //!   comparison tap, one texel of soft edge). A hemisphere ambient term darkens faces turned
@@ -116,6 +119,12 @@ pub struct RenderSettings {
     /// triangles of a solid body. Released, hidden or surface neighbours expose a cell again.
     /// Default true.
     pub cull_enclosed: bool,
+    /// Leave out of the upload, on the CPU, the faces of drawn cells turned away from the
+    /// camera (a plane test per face, with the body's pose and the shrink). The rasteriser
+    /// would cull them anyway, so the picture is the same, but only after their vertices
+    /// are shaded and their triangles set up: on a CPU adapter that is most of a frame, and
+    /// this halves it. Default true (off only to compare).
+    pub cull_turned_away: bool,
     /// Darken the ground under bodies close to it (an ambient-occlusion-like contact term,
     /// from a coarse height field of the bodies near the ground, drawn with or without
     /// shadows). Default true.
@@ -142,6 +151,7 @@ impl Default for RenderSettings {
             point_color: [255, 214, 64, 255],
             default_color: [200, 196, 188, 255],
             cull_enclosed: true,
+            cull_turned_away: true,
             contact_shadow: true,
             ground_extent: 6.0,
         }
@@ -239,8 +249,12 @@ pub struct RenderStats {
     pub bodies_enclosed: usize,
     /// Layers of the cell draw (the most bodies sharing one template cell).
     pub layers: u32,
-    /// Cell triangles submitted per pass (hidden ones included), layers times the buffer's.
+    /// Cell triangles of the main pass: those of the drawn cells' faces turned towards the
+    /// camera, and of every shape.
     pub cell_triangles: u64,
+    /// Triangles of drawn cells left out of the main pass as turned away from the camera
+    /// (the shadow pass, when it runs, draws them).
+    pub cell_triangles_turned_away: u64,
     /// Overlay points drawn.
     pub points: usize,
     /// Props drawn.
@@ -371,6 +385,9 @@ pub struct Renderer {
     /// Every cell's triangles (CPU copy), cell `c`'s at `cell_index_start[c]..[c + 1]`.
     cell_indices: Vec<u32>,
     cell_index_start: Vec<u32>,
+    /// Every cell's faces, cell `c`'s at `face_start[c]..[c + 1]` (see [`mesh::FacePlane`]).
+    faces: Vec<mesh::FacePlane>,
+    face_start: Vec<u32>,
     /// The cells in front-to-back order for each of [`mesh::SWEEPS`].
     sweep_orders: Vec<Vec<u32>>,
     /// The triangles of the cells drawn this frame, layer after layer.
@@ -409,7 +426,14 @@ pub struct Renderer {
     prop_data: Vec<PropInstance>,
     point_data: Vec<Vec3>,
     index_data: Vec<u32>,
+    /// Each layer's triangles in `index_data` for the main pass (faces turned away from the
+    /// camera left out).
     layer_ranges: Vec<std::ops::Range<u32>>,
+    /// Each layer's triangles for the shadow pass (every face: it draws those turned away
+    /// from the light), empty when it does not run.
+    shadow_ranges: Vec<std::ops::Range<u32>>,
+    /// Triangles of drawn cells left out of the main pass as turned away from the camera.
+    faces_culled_triangles: u64,
 }
 
 fn mesh_buffers(
@@ -723,6 +747,8 @@ impl Renderer {
             cell_vertices: None,
             cell_indices: Vec::new(),
             cell_index_start: vec![0],
+            faces: Vec::new(),
+            face_start: vec![0],
             sweep_orders: Vec::new(),
             frame_indices: GrowBuffer::new(
                 device,
@@ -769,6 +795,8 @@ impl Renderer {
             point_data: Vec::new(),
             index_data: Vec::new(),
             layer_ranges: Vec::new(),
+            shadow_ranges: Vec::new(),
+            faces_culled_triangles: 0,
         })
     }
 
@@ -863,6 +891,8 @@ impl Renderer {
             mesh::SWEEPS.iter().map(|&dir| mesh::sweep_order(&geo.centroids, dir)).collect();
         self.cell_indices = geo.indices;
         self.cell_index_start = geo.index_start;
+        self.faces = geo.faces;
+        self.face_start = geo.face_start;
         self.centroids = geo.centroids;
         self.radii = geo.radii;
         self.enclosure_start = geo.enclosure_start;
@@ -1135,11 +1165,11 @@ impl Renderer {
 
         // The light frustum encloses every caster's bounding sphere.
         let casters = self.caster_bounds(frame);
-        let cells_drawn = self.gather_indices(layers, camera.basis().2);
+        let shadows_wanted = s.shadows && !casters.is_empty();
+        let cells_drawn = self.gather_indices(layers, camera, shadows_wanted);
         let shapes_drawn = self.gather_shapes(frame);
-        let shadow_pass = s.shadows
-            && !casters.is_empty()
-            && (cells_drawn || shapes_drawn || !self.prop_data.is_empty());
+        let shadow_pass =
+            shadows_wanted && (cells_drawn || shapes_drawn || !self.prop_data.is_empty());
         let light = s.light_direction.try_normalize().unwrap_or(Vec3::Y);
         let (centre, radius) = if casters.is_empty() {
             (camera.target, camera.distance.max(1e-3))
@@ -1209,7 +1239,7 @@ impl Renderer {
             pass.set_bind_group(0, &self.bind_scene, &[]);
             if let (true, Some(vertices)) = (cells_drawn, &self.cell_vertices) {
                 pass.set_pipeline(&self.cell_shadow_pipeline);
-                self.draw_cells(&mut pass, vertices);
+                self.draw_cells(&mut pass, vertices, &self.shadow_ranges);
             }
             if shapes_drawn {
                 pass.set_pipeline(&self.cell_shadow_pipeline);
@@ -1255,7 +1285,7 @@ impl Renderer {
             // depth test early instead of being shaded and overwritten.
             if let (true, Some(vertices)) = (cells_drawn, &self.cell_vertices) {
                 pass.set_pipeline(&self.cell_pipeline);
-                self.draw_cells(&mut pass, vertices);
+                self.draw_cells(&mut pass, vertices, &self.layer_ranges);
             }
             if shapes_drawn {
                 pass.set_pipeline(&self.cell_pipeline);
@@ -1279,8 +1309,9 @@ impl Renderer {
             bodies_drawn,
             bodies_enclosed,
             layers,
-            cell_triangles: (if cells_drawn { self.index_data.len() as u64 / 3 } else { 0 })
+            cell_triangles: self.layer_ranges.iter().map(|r| r.len() as u64 / 3).sum::<u64>()
                 + self.shape_index_data.len() as u64 / 3,
+            cell_triangles_turned_away: self.faces_culled_triangles,
             points: self.point_data.len(),
             props: props as usize,
             shadow_pass,
@@ -1358,30 +1389,72 @@ impl Renderer {
     }
 
     /// Gathers the triangles of the cells drawn this frame, layer after layer, each layer's
-    /// cells front to back along the sweep closest to `forward`, and uploads them. Cells
-    /// that are hidden, enclosed or absent from a layer cost nothing. Returns whether there
-    /// is anything to draw.
-    fn gather_indices(&mut self, layers: u32, forward: Vec3) -> bool {
+    /// cells front to back along the sweep closest to the view direction, and uploads them.
+    /// Cells that are hidden, enclosed or absent from a layer cost nothing, and neither do
+    /// the faces of drawn cells turned away from `camera` (the rasteriser would cull them
+    /// after shading their vertices: on a CPU adapter the vertex and triangle work is most
+    /// of a frame). With `shadows`, every face of the drawn cells follows for the shadow
+    /// pass. Returns whether there is anything to draw.
+    fn gather_indices(&mut self, layers: u32, camera: &Camera, shadows: bool) -> bool {
         self.index_data.clear();
         self.layer_ranges.clear();
+        self.shadow_ranges.clear();
+        self.faces_culled_triangles = 0;
         let cells = self.cell_count();
         if self.cell_vertices.is_none() || self.sweep_orders.len() != mesh::SWEEPS.len() {
             return false;
         }
-        let order = &self.sweep_orders[mesh::closest_sweep(forward)];
+        let eye = camera.eye();
+        let order = &self.sweep_orders[mesh::closest_sweep(camera.basis().2)];
+        let shrink = self.settings.shrink.max(0.0);
+        let cull_turned_away = self.settings.cull_turned_away;
+        let drawn = |slot: usize| {
+            self.slot_data[slot].translation_scale[3] > 0.0 && !self.slot_shaped[slot]
+        };
+        let mut culled = 0u64;
         for layer in 0..layers as usize {
             let start = self.index_data.len() as u32;
             for &c in order {
                 let c = c as usize;
                 let slot = layer * cells + c;
-                if self.slot_data[slot].translation_scale[3] > 0.0 && !self.slot_shaped[slot] {
-                    let (i0, i1) =
-                        (self.cell_index_start[c] as usize, self.cell_index_start[c + 1] as usize);
-                    self.index_data.extend_from_slice(&self.cell_indices[i0..i1]);
+                if !drawn(slot) {
+                    continue;
+                }
+                let data = &self.slot_data[slot];
+                let [x, y, z, scale] = data.translation_scale;
+                let rotation = Quat::from_array(data.rotation);
+                let eye_local = rotation.inverse() * (eye - Vec3::new(x, y, z));
+                let scale = scale * shrink;
+                let faces =
+                    &self.faces[self.face_start[c] as usize..self.face_start[c + 1] as usize];
+                for face in faces {
+                    let (i0, i1) = (face.first as usize, face.end as usize);
+                    if cull_turned_away && face.faces_away(eye_local, scale) {
+                        culled += (i1 - i0) as u64 / 3;
+                    } else {
+                        self.index_data.extend_from_slice(&self.cell_indices[i0..i1]);
+                    }
                 }
             }
             self.layer_ranges.push(start..self.index_data.len() as u32);
         }
+        if shadows {
+            for layer in 0..layers as usize {
+                let start = self.index_data.len() as u32;
+                for &c in order {
+                    let slot = layer * cells + c as usize;
+                    if drawn(slot) {
+                        let (i0, i1) = (
+                            self.cell_index_start[c as usize] as usize,
+                            self.cell_index_start[c as usize + 1] as usize,
+                        );
+                        self.index_data.extend_from_slice(&self.cell_indices[i0..i1]);
+                    }
+                }
+                self.shadow_ranges.push(start..self.index_data.len() as u32);
+            }
+        }
+        self.faces_culled_triangles = culled;
         self.frame_indices.write(&self.device, &self.queue, bytemuck::cast_slice(&self.index_data));
         !self.index_data.is_empty()
     }
@@ -1431,12 +1504,17 @@ impl Renderer {
         pass.draw_indexed(0..self.shape_index_data.len() as u32, 0, 0..1);
     }
 
-    /// Draws the gathered cell triangles, one instanced draw per layer (the instance index
-    /// is the layer, which picks the slot).
-    fn draw_cells(&self, pass: &mut wgpu::RenderPass<'_>, vertices: &wgpu::Buffer) {
+    /// Draws the gathered cell triangles of `ranges` (the main pass's or the shadow pass's),
+    /// one instanced draw per layer (the instance index is the layer, which picks the slot).
+    fn draw_cells(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        vertices: &wgpu::Buffer,
+        ranges: &[std::ops::Range<u32>],
+    ) {
         pass.set_vertex_buffer(0, vertices.slice(..));
         pass.set_index_buffer(self.frame_indices.buffer.slice(..), wgpu::IndexFormat::Uint32);
-        for (layer, range) in self.layer_ranges.iter().enumerate() {
+        for (layer, range) in ranges.iter().enumerate() {
             if !range.is_empty() {
                 pass.draw_indexed(range.clone(), 0, layer as u32..layer as u32 + 1);
             }
