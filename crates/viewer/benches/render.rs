@@ -38,27 +38,6 @@ use tessera_viewer::renderer::{
     GpuContext, OffscreenTarget, RenderSettings, Renderer, body_colors,
 };
 
-/// CPU seconds of each thread of this process by name (`comm`), on Linux: which threads
-/// (lavapipe's, the simulation worker's, rayon's) take the cores.
-fn thread_cpu_seconds() -> Vec<(String, f64)> {
-    let mut out: Vec<(String, f64)> = Vec::new();
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return out };
-    for task in tasks.filter_map(Result::ok) {
-        let dir = task.path();
-        let name = std::fs::read_to_string(dir.join("comm")).unwrap_or_default().trim().to_owned();
-        let Ok(stat) = std::fs::read_to_string(dir.join("stat")) else { continue };
-        let Some(rest) = stat.rsplit_once(')').map(|r| r.1) else { continue };
-        let f: Vec<&str> = rest.split_whitespace().collect();
-        let ticks = f.get(11).and_then(|t| t.parse::<f64>().ok()).unwrap_or(0.0)
-            + f.get(12).and_then(|t| t.parse::<f64>().ok()).unwrap_or(0.0);
-        match out.iter_mut().find(|(n, _)| *n == name) {
-            Some(e) => e.1 += ticks / 100.0,
-            None => out.push((name, ticks / 100.0)),
-        }
-    }
-    out
-}
-
 /// The built-in runner at rest cut into `cells` CVT cells (10 L-BFGS iterations).
 fn runner_tessellation(
     cells: usize,
@@ -145,7 +124,11 @@ fn run(
         tessera_viewer::sample::figure_tessellation(cells)
     };
     let n = tess.len();
-    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let format = if std::env::var("XFMT").is_ok() {
+        wgpu::TextureFormat::Rgba8Unorm
+    } else {
+        wgpu::TextureFormat::Rgba8UnormSrgb
+    };
     let mut renderer = Renderer::new(&gpu.device, &gpu.queue, format)?;
     renderer.set_tessellation(&tess)?;
     let target = OffscreenTarget::new(&gpu.device, width, height, format)?;
@@ -274,7 +257,11 @@ fn run_live(
     let start = Instant::now();
     let shot = Arc::new(Shot::builtin_runner(&BuiltinSettings { cells, ..Default::default() }));
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
-    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let format = if std::env::var("XFMT").is_ok() {
+        wgpu::TextureFormat::Rgba8Unorm
+    } else {
+        wgpu::TextureFormat::Rgba8UnormSrgb
+    };
     let mut renderer = Renderer::new(&gpu.device, &gpu.queue, format)?;
     renderer.settings = RenderSettings::for_device_type(gpu.info.device_type);
     renderer.set_tessellation(&shot.tessellation)?;
@@ -299,7 +286,7 @@ fn run_live(
     let unpaced = std::env::var("TESSERA_BENCH_LIVE_UNPACED").is_ok_and(|v| v == "1");
     let begin = Instant::now();
     let cpu_start = tessera_bench::clock::process_cpu_seconds();
-    let threads_start = thread_cpu_seconds();
+    let threads_start = tessera_viewer::window_times::thread_cpu_seconds();
     while begin.elapsed().as_secs_f64() < seconds {
         let t0 = Instant::now();
         live.poll(64);
@@ -421,7 +408,7 @@ fn run_live(
     }
     println!("  longest restart call {restart_call_ms:.3} ms (the UI thread's part of a restart)");
     println!("  physics per step   {physics_median:.2} ms (median over the frames streamed)");
-    let mut per_thread: Vec<(String, f64)> = thread_cpu_seconds()
+    let mut per_thread: Vec<(String, f64)> = tessera_viewer::window_times::thread_cpu_seconds()
         .into_iter()
         .map(|(name, t)| {
             let before = threads_start.iter().find(|(n, _)| *n == name).map_or(0.0, |e| e.1);

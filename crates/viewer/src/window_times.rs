@@ -4,14 +4,40 @@
 //! the copy to the window and its presentation, and any wait for the display).
 //!
 //! `tessera view --measure SECONDS` records them once the scene plays and writes
-//! [`WindowTimes::report`].
+//! [`WindowTimes::report`], with each thread's CPU over the window (lavapipe's rasteriser
+//! threads, the thread that records and submits, the simulation worker): whether the window
+//! is bound by the cores or by waiting.
 
 use std::time::Instant;
+
+/// CPU seconds of each thread of this process, summed by thread name (`comm`), on Linux
+/// (empty elsewhere): which threads (lavapipe's, the simulation worker's, rayon's) take the
+/// cores.
+pub fn thread_cpu_seconds() -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> = Vec::new();
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return out };
+    for task in tasks.filter_map(Result::ok) {
+        let dir = task.path();
+        let name = std::fs::read_to_string(dir.join("comm")).unwrap_or_default().trim().to_owned();
+        let Ok(stat) = std::fs::read_to_string(dir.join("stat")) else { continue };
+        let Some(rest) = stat.rsplit_once(')').map(|r| r.1) else { continue };
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let ticks = f.get(11).and_then(|t| t.parse::<f64>().ok()).unwrap_or(0.0)
+            + f.get(12).and_then(|t| t.parse::<f64>().ok()).unwrap_or(0.0);
+        match out.iter_mut().find(|(n, _)| *n == name) {
+            Some(e) => e.1 += ticks / 100.0,
+            None => out.push((name, ticks / 100.0)),
+        }
+    }
+    out
+}
 
 /// Frame times recorded over a measurement window, milliseconds.
 #[derive(Debug, Clone, Default)]
 pub struct WindowTimes {
     since: Option<Instant>,
+    /// Each thread's CPU seconds when the window started (see [`thread_cpu_seconds`]).
+    cpu_at_start: Vec<(String, f64)>,
     /// Interval from the previous frame's start to this one's.
     pub period_ms: Vec<f32>,
     /// The app's own work in the frame.
@@ -37,6 +63,7 @@ impl WindowTimes {
     pub fn record(&mut self, now: Instant, period_ms: f32, app_ms: f32, render_ms: f32) {
         if self.since.is_none() {
             self.since = Some(now);
+            self.cpu_at_start = thread_cpu_seconds();
             return;
         }
         self.period_ms.push(period_ms);
@@ -69,8 +96,35 @@ impl WindowTimes {
         s += &line("the app's work (panels, sim, render call)", &self.app_ms);
         s += &line("  of which the render call", &self.render_ms);
         s += &line("outside the app (egui paint, copy, present)", &outside);
+        s += &cpu_line(&self.cpu_at_start, &thread_cpu_seconds(), seconds);
         s
     }
+}
+
+/// "CPU by thread": each thread's share of one core between `start` and `end` (as
+/// [`thread_cpu_seconds`] gives them) over `seconds`, busiest first, and the total.
+fn cpu_line(start: &[(String, f64)], end: &[(String, f64)], seconds: f64) -> String {
+    let mut used: Vec<(&str, f64)> = end
+        .iter()
+        .map(|(name, t)| {
+            let before = start.iter().find(|(n, _)| n == name).map_or(0.0, |e| e.1);
+            (name.as_str(), t - before)
+        })
+        .filter(|(_, t)| *t > 0.0)
+        .collect();
+    if used.is_empty() {
+        return String::new();
+    }
+    used.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let share = |t: f64| 100.0 * t / seconds.max(1e-9);
+    let total: f64 = used.iter().map(|u| u.1).sum();
+    let each: Vec<String> = used.iter().map(|(n, t)| format!("{n} {:.0}%", share(*t))).collect();
+    format!(
+        "  CPU by thread (of one core): {}; total {:.0}% of {} cores\n",
+        each.join(", "),
+        share(total),
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    )
 }
 
 #[cfg(test)]
@@ -92,5 +146,25 @@ mod tests {
         let figures: Vec<&str> = outside.split_whitespace().rev().take(3).collect();
         assert_eq!(figures, ["30.00"; 3], "{r}");
         assert_eq!(spread(&[3.0, 1.0, 2.0]), [2.0, 3.0, 3.0]);
+    }
+
+    #[test]
+    fn the_cpu_line_gives_each_threads_share_busiest_first() {
+        let start = [("llvmpipe-0".to_owned(), 1.0), ("tessera".to_owned(), 2.0)];
+        let end = [
+            ("llvmpipe-0".to_owned(), 5.0),
+            ("tessera".to_owned(), 4.0),
+            ("idle".to_owned(), 0.0),
+            ("new".to_owned(), 1.0),
+        ];
+        let line = cpu_line(&start, &end, 8.0);
+        assert!(line.contains("llvmpipe-0 50%, tessera 25%, new 12%; total 88% of"), "{line}");
+        assert!(!line.contains("idle"), "{line}");
+        assert_eq!(cpu_line(&[], &[], 1.0), "");
+        // This process's own threads are found (on Linux), the test thread among them.
+        if cfg!(target_os = "linux") {
+            assert!(thread_cpu_seconds().iter().all(|(_, t)| *t >= 0.0));
+            assert!(!thread_cpu_seconds().is_empty());
+        }
     }
 }
