@@ -336,6 +336,9 @@ pub struct ViewerApp {
     content: Content,
     options: ViewerOptions,
     gpu: Option<Gpu>,
+    /// Whether the window is cleared to the panels' colour (eframe, see
+    /// [`eframe::App::clear_color`]): the panels then leave their background unpainted.
+    panels_on_clear: bool,
     /// Set when the GPU side failed; shown instead of the view.
     error: Option<String>,
     /// Whether [`ViewerApp::status`] reports a failure (shown in red).
@@ -399,6 +402,7 @@ impl ViewerApp {
             content,
             options,
             gpu: None,
+            panels_on_clear: false,
             error: None,
             status_is_error: false,
             exporting: None,
@@ -1351,12 +1355,22 @@ impl ViewerApp {
                 (0..count).take_while(|&f| live.sim.frame(f).is_some()).last().unwrap_or(0);
             self.timeline.advance(dt, live.sim.frame_interval(), count, last_ready);
         }
+        // On a CPU adapter, egui's shader costs about 0.1 us per pixel it fills: the panels'
+        // backgrounds alone took more than half of egui's frame. Cleared to their colour,
+        // the window needs them painted only where a host's own background would show.
+        let panel_frame = {
+            let frame = egui::Frame::side_top_panel(ui.style());
+            if self.panels_on_clear { frame.fill(egui::Color32::TRANSPARENT) } else { frame }
+        };
         egui::Panel::left("tessera controls")
+            .frame(panel_frame)
             .resizable(true)
             .default_size(300.0)
             .show(ui, |ui| self.controls(ui));
         if matches!(self.content, Content::Live(_)) {
-            egui::Panel::bottom("tessera timeline").show(ui, |ui| self.timeline_bar(ui));
+            egui::Panel::bottom("tessera timeline")
+                .frame(panel_frame)
+                .show(ui, |ui| self.timeline_bar(ui));
         }
         let dragging = ui.input(|i| i.pointer.any_down());
         self.sync_simulation(dragging);
@@ -1398,7 +1412,12 @@ impl ViewerApp {
 }
 
 impl eframe::App for ViewerApp {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.panels_on_clear = true;
         self.show(ui, frame.wgpu_render_state());
     }
 }
