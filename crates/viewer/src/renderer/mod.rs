@@ -23,7 +23,9 @@
 //! - A shadow-map pass (depth only, orthographic from the light, [`RenderSettings::shadow_map_size`])
 //!   precedes the main pass; cells, props and the ground receive shadows (one bilinear
 //!   comparison tap, one texel of soft edge). A hemisphere ambient term darkens faces turned
-//!   to the ground.
+//!   to the ground. Without the shadow pass the cells use a pipeline that interpolates
+//!   nothing but the world position (the colour flat, no light-space position): on a CPU
+//!   adapter each interpolated value is set-up work per triangle.
 //! - A *contact map* (64 x 64 texels over the ground around the casters, filled on the CPU
 //!   from the bodies within 25 cm of the ground, [`RenderSettings::contact_shadow`]) darkens
 //!   the ground under feet and fallen cells like ambient occlusion; it costs a few hundred
@@ -375,6 +377,8 @@ pub struct Renderer {
     props_buf: GrowBuffer,
     points_buf: GrowBuffer,
     cell_pipeline: wgpu::RenderPipeline,
+    /// The cells' pipeline when the shadow pass does not run (fewer interpolated values).
+    cell_unshadowed_pipeline: wgpu::RenderPipeline,
     cell_shadow_pipeline: wgpu::RenderPipeline,
     prop_pipeline: wgpu::RenderPipeline,
     prop_shadow_pipeline: wgpu::RenderPipeline,
@@ -657,6 +661,13 @@ impl Renderer {
             &[Some(cell_layout.clone())],
             back,
         );
+        let cell_unshadowed_pipeline = pipeline(
+            "tessera cells without shadows",
+            "vs_cell_unshadowed",
+            Some("fs_cell_unshadowed"),
+            &[Some(cell_layout.clone())],
+            back,
+        );
         let cell_shadow_pipeline =
             pipeline("tessera cell shadows", "vs_cell_shadow", None, &[Some(cell_layout)], front);
         let prop_buffers = [Some(prop_layout), Some(prop_instance_layout)];
@@ -739,6 +750,7 @@ impl Renderer {
                 64 * 1024,
             ),
             cell_pipeline,
+            cell_unshadowed_pipeline,
             cell_shadow_pipeline,
             prop_pipeline,
             prop_shadow_pipeline,
@@ -1283,12 +1295,14 @@ impl Renderer {
             pass.set_bind_group(1, &self.bind_shadow, &[]);
             // Cells first: they cover most of the image, so the ground behind them fails the
             // depth test early instead of being shaded and overwritten.
+            let cells =
+                if shadow_pass { &self.cell_pipeline } else { &self.cell_unshadowed_pipeline };
             if let (true, Some(vertices)) = (cells_drawn, &self.cell_vertices) {
-                pass.set_pipeline(&self.cell_pipeline);
+                pass.set_pipeline(cells);
                 self.draw_cells(&mut pass, vertices, &self.layer_ranges);
             }
             if shapes_drawn {
-                pass.set_pipeline(&self.cell_pipeline);
+                pass.set_pipeline(cells);
                 self.draw_shapes(&mut pass);
             }
             if props > 0 {
@@ -1601,6 +1615,8 @@ mod tests {
         let entry: Vec<&str> = module.entry_points.iter().map(|e| e.name.as_str()).collect();
         for name in [
             "vs_cell",
+            "vs_cell_unshadowed",
+            "fs_cell_unshadowed",
             "vs_cell_shadow",
             "vs_prop",
             "vs_prop_shadow",

@@ -83,6 +83,15 @@ struct CellVarying {
     @location(2) light: vec3<f32>,
 };
 
+// The cells without a shadow map (the shadow pass off, the default on a CPU adapter): no
+// light-space position to interpolate, and the colour, the same at every corner, flat. Each
+// interpolated value costs a CPU adapter set-up work per triangle.
+struct PlainCellVarying {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) @interpolate(flat) color: vec3<f32>,
+};
+
 struct GroundVarying {
     @builtin(position) clip: vec4<f32>,
     @location(0) world: vec3<f32>,
@@ -149,15 +158,19 @@ fn shadow_factor(ndc: vec3<f32>) -> f32 {
 
 fn shade(albedo: vec3<f32>, normal: vec3<f32>, light: vec3<f32>) -> vec3<f32> {
     let n = normalize(normal);
-    let l = globals.light_dir.xyz;
-    let ambient = globals.light_dir.w;
-    let diffuse = max(dot(n, l), 0.0);
-    // Hemisphere ambient: faces turned to the ground get less sky, which reads as depth.
-    let sky = mix(0.45, 1.0, 0.5 + 0.5 * n.y);
+    let diffuse = max(dot(n, globals.light_dir.xyz), 0.0);
     var direct = 0.0;
     if (diffuse > 0.0) {
         direct = diffuse * shadow_factor(light);
     }
+    return lit(albedo, n, direct);
+}
+
+// `direct`: the light's diffuse term after shadowing, for unit normal `n`.
+fn lit(albedo: vec3<f32>, n: vec3<f32>, direct: f32) -> vec3<f32> {
+    let ambient = globals.light_dir.w;
+    // Hemisphere ambient: faces turned to the ground get less sky, which reads as depth.
+    let sky = mix(0.45, 1.0, 0.5 + 0.5 * n.y);
     return albedo * (ambient * sky + (1.0 - ambient) * direct);
 }
 
@@ -190,6 +203,22 @@ fn vs_cell(v: CellVertex, @builtin(instance_index) layer: u32) -> CellVarying {
     out.world = world;
     out.clip = globals.view_proj * vec4<f32>(world, 1.0);
     out.light = light_position(world);
+    return out;
+}
+
+@vertex
+fn vs_cell_unshadowed(v: CellVertex, @builtin(instance_index) layer: u32) -> PlainCellVarying {
+    let slot = cell_slot(v.cell, layer);
+    var out: PlainCellVarying;
+    out.color = slot.color.rgb;
+    if (slot.translation_scale.w <= 0.0) {
+        out.clip = HIDDEN_CLIP;
+        out.world = vec3<f32>(0.0);
+        return out;
+    }
+    let world = cell_world(v, slot);
+    out.world = world;
+    out.clip = globals.view_proj * vec4<f32>(world, 1.0);
     return out;
 }
 
@@ -231,6 +260,13 @@ fn fs_cell(in: CellVarying) -> @location(0) vec4<f32> {
     // front faces that survive culling. Taken first, in uniform control flow.
     let normal = cross(dpdy(in.world), dpdx(in.world));
     return finish(shade(in.color, normal, in.light));
+}
+
+@fragment
+fn fs_cell_unshadowed(in: PlainCellVarying) -> @location(0) vec4<f32> {
+    // As `fs_cell`, with every face fully lit where it faces the light.
+    let n = normalize(cross(dpdy(in.world), dpdx(in.world)));
+    return finish(lit(in.color, n, max(dot(n, globals.light_dir.xyz), 0.0)));
 }
 
 @vertex
