@@ -748,6 +748,24 @@ fn bodies_with_shapes_of_their_own_draw_those_shapes() {
     );
     assert!(area * 10 < full * 8, "half size covers {area} of {full}");
     assert!(differ * 100 <= area, "{differ} of {area}");
+    // Triangles of shapes turned away from the camera are left out as cells' faces are,
+    // without changing the picture (with the shadow pass off: it needs every triangle).
+    r.settings.shadows = false;
+    r.settings.cull_turned_away = false;
+    let all = r.render_to_image(&Frame { shapes: &half, ..plain }, &camera, W, H).unwrap();
+    r.settings.cull_turned_away = true;
+    let culled = r.render_to_image(&Frame { shapes: &half, ..plain }, &camera, W, H).unwrap();
+    let differ = culled.pixels().zip(all.pixels()).filter(|(a, b)| a != b).count();
+    assert_eq!(differ, 0, "culling shapes' triangles changed {differ} pixels");
+    let target =
+        tessera_viewer::renderer::OffscreenTarget::new(&gpu.device, W, H, r.format()).unwrap();
+    let stats = r.render(&Frame { shapes: &half, ..plain }, &camera, &target.view).unwrap();
+    assert!(
+        stats.cell_triangles_turned_away * 10 > stats.cell_triangles * 3,
+        "{} turned away, {} drawn",
+        stats.cell_triangles_turned_away,
+        stats.cell_triangles
+    );
     // A shape naming a vertex it lacks is skipped, not drawn and not a panic.
     let bad = [BodyShape { body: 0, vertices: vec![Vec3::ZERO], triangles: vec![[0, 1, 2]] }];
     r.render_to_image(&Frame { shapes: &bad, ..plain }, &camera, W, H).unwrap();

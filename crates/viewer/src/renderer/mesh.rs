@@ -63,6 +63,13 @@ pub(crate) struct FacePlane {
 }
 
 impl FacePlane {
+    /// The plane of triangle `a`, `b`, `c` (counter-clockwise seen from the side it faces),
+    /// with no place in the index buffer.
+    pub fn of_triangle(a: Vec3, b: Vec3, c: Vec3) -> FacePlane {
+        let normal = (b - a).cross(c - a).normalize_or_zero();
+        FacePlane { normal, offset: normal.dot(a), first: 0, end: 0 }
+    }
+
     /// Whether the face is turned away from an eye at `eye_local` (the eye in the cell's rest
     /// frame, relative to the centroid, with the cell scaled by `scale` about it): the
     /// rasteriser would cull it. Faces seen edge-on, and degenerate ones, count as facing.

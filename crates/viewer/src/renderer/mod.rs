@@ -1179,7 +1179,7 @@ impl Renderer {
         let casters = self.caster_bounds(frame);
         let shadows_wanted = s.shadows && !casters.is_empty();
         let cells_drawn = self.gather_indices(layers, camera, shadows_wanted);
-        let shapes_drawn = self.gather_shapes(frame);
+        let shapes_drawn = self.gather_shapes(frame, camera, shadows_wanted);
         let shadow_pass =
             shadows_wanted && (cells_drawn || shapes_drawn || !self.prop_data.is_empty());
         let light = s.light_direction.try_normalize().unwrap_or(Vec3::Y);
@@ -1475,9 +1475,13 @@ impl Renderer {
 
     /// Gathers and uploads the vertices and triangles of `frame`'s shapes whose bodies are
     /// drawn (each vertex names its body's slot); returns whether there is any.
-    fn gather_shapes(&mut self, frame: &Frame<'_>) -> bool {
+    fn gather_shapes(&mut self, frame: &Frame<'_>, camera: &Camera, shadows: bool) -> bool {
         self.shape_vertex_data.clear();
         self.shape_index_data.clear();
+        // The shadow pass draws the same triangles, so they are all kept when it runs.
+        let cull = self.settings.cull_turned_away && !shadows;
+        let eye = camera.eye();
+        let shrink = self.settings.shrink.max(0.0);
         for shape in frame.shapes {
             let Some(&slot) = self.body_slot.get(shape.body as usize) else { continue };
             if slot == u32::MAX || self.slot_data[slot as usize].translation_scale[3] <= 0.0 {
@@ -1496,7 +1500,20 @@ impl Renderer {
                     .iter()
                     .map(|v| mesh::CellVertex { position: v.to_array(), cell: slot }),
             );
-            self.shape_index_data.extend(shape.triangles.iter().flatten().map(|&k| base + k));
+            // As for cells: a triangle turned away from the eye (in the body's frame, with
+            // its scale) is culled by the rasteriser anyway.
+            let data = &self.slot_data[slot as usize];
+            let [x, y, z, scale] = data.translation_scale;
+            let eye_local = Quat::from_array(data.rotation).inverse() * (eye - Vec3::new(x, y, z));
+            let scale = scale * shrink;
+            for &[a, b, c] in &shape.triangles {
+                let [pa, pb, pc] = [a, b, c].map(|k| shape.vertices[k as usize]);
+                if cull && mesh::FacePlane::of_triangle(pa, pb, pc).faces_away(eye_local, scale) {
+                    self.faces_culled_triangles += 1;
+                    continue;
+                }
+                self.shape_index_data.extend_from_slice(&[base + a, base + b, base + c]);
+            }
         }
         self.shape_vertices.write(
             &self.device,
