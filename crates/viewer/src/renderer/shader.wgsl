@@ -188,26 +188,8 @@ fn finish(c: vec3<f32>) -> vec4<f32> {
     return vec4<f32>(clamped, 1.0);
 }
 
-@vertex
-fn vs_cell(v: CellVertex, @builtin(instance_index) layer: u32) -> CellVarying {
-    let slot = cell_slot(v.cell, layer);
-    var out: CellVarying;
-    out.color = slot.color.rgb;
-    if (slot.translation_scale.w <= 0.0) {
-        out.clip = HIDDEN_CLIP;
-        out.world = vec3<f32>(0.0);
-        out.light = vec3<f32>(0.0);
-        return out;
-    }
-    let world = cell_world(v, slot);
-    out.world = world;
-    out.clip = globals.view_proj * vec4<f32>(world, 1.0);
-    out.light = light_position(world);
-    return out;
-}
-
-@vertex
-fn vs_cell_unshadowed(v: CellVertex, @builtin(instance_index) layer: u32) -> PlainCellVarying {
+// A cell vertex posed by its slot (beyond the far plane when the body is hidden).
+fn plain_cell(v: CellVertex, layer: u32) -> PlainCellVarying {
     let slot = cell_slot(v.cell, layer);
     var out: PlainCellVarying;
     out.color = slot.color.rgb;
@@ -220,6 +202,22 @@ fn vs_cell_unshadowed(v: CellVertex, @builtin(instance_index) layer: u32) -> Pla
     out.world = world;
     out.clip = globals.view_proj * vec4<f32>(world, 1.0);
     return out;
+}
+
+@vertex
+fn vs_cell(v: CellVertex, @builtin(instance_index) layer: u32) -> CellVarying {
+    let plain = plain_cell(v, layer);
+    var out: CellVarying;
+    out.clip = plain.clip;
+    out.world = plain.world;
+    out.color = plain.color;
+    out.light = light_position(plain.world);
+    return out;
+}
+
+@vertex
+fn vs_cell_unshadowed(v: CellVertex, @builtin(instance_index) layer: u32) -> PlainCellVarying {
+    return plain_cell(v, layer);
 }
 
 @vertex
