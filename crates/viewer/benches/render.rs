@@ -124,11 +124,7 @@ fn run(
         tessera_viewer::sample::figure_tessellation(cells)
     };
     let n = tess.len();
-    let format = if std::env::var("XFMT").is_ok() {
-        wgpu::TextureFormat::Rgba8Unorm
-    } else {
-        wgpu::TextureFormat::Rgba8UnormSrgb
-    };
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
     let mut renderer = Renderer::new(&gpu.device, &gpu.queue, format)?;
     renderer.set_tessellation(&tess)?;
     let target = OffscreenTarget::new(&gpu.device, width, height, format)?;
@@ -257,11 +253,7 @@ fn run_live(
     let start = Instant::now();
     let shot = Arc::new(Shot::builtin_runner(&BuiltinSettings { cells, ..Default::default() }));
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
-    let format = if std::env::var("XFMT").is_ok() {
-        wgpu::TextureFormat::Rgba8Unorm
-    } else {
-        wgpu::TextureFormat::Rgba8UnormSrgb
-    };
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
     let mut renderer = Renderer::new(&gpu.device, &gpu.queue, format)?;
     renderer.settings = RenderSettings::for_device_type(gpu.info.device_type);
     renderer.set_tessellation(&shot.tessellation)?;

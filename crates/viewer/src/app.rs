@@ -1025,10 +1025,6 @@ impl ViewerApp {
         let ppp = ui.ctx().pixels_per_point();
         let width = ((rect.width() * ppp).round() as u32).clamp(1, 8192);
         let height = ((rect.height() * ppp).round() as u32).clamp(1, 8192);
-        let scale: f32 =
-            std::env::var("TESSERA_SCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
-        let width = ((width as f32 * scale).round() as u32).max(1);
-        let height = ((height as f32 * scale).round() as u32).max(1);
         self.view_px = [width, height];
         if let Err(e) = self.prepare_gpu(rs, width, height) {
             self.error = Some(e.to_string());
