@@ -5,8 +5,9 @@
 //! solve on the template's patch graph, block-sparse against a dense Cholesky.
 //!
 //! The loop is the library's: [`tessera_track::track`] with an observation callback, each
-//! frame tessellated as the pipeline's [`tessera_pipeline::run::tessellate_frame`] does
-//! (through [`tessera_cvt::tessellate_surface`], which also says where the time went).
+//! frame observed as the pipeline's [`tessera_pipeline::run::frame_sites`] does (its CVT's
+//! sites and depths without the cells' polyhedra, through [`tessera_cvt::sites_of_surface`],
+//! which also says where the time went); the template frame is tessellated whole.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -18,13 +19,13 @@ use tessera_capture::{
 };
 use tessera_core::Rng;
 use tessera_cvt::{
-    CloudShapeSettings, CvtPhases, CvtSettings, FrameProfile, FrameSurface, tessellate_surface,
+    CloudShapeSettings, CvtPhases, CvtSettings, FrameProfile, FrameSurface, sites_of_surface,
 };
 use tessera_pipeline::run::{tessellate_frame, without_clutter};
 use tessera_track::sparse::{BlockPattern, BlockSystem};
 use tessera_track::{
     EvalSettings, FrameReport, ObserveSettings, Template, TemplateSettings, TrackSettings,
-    TrackingMetrics, build_template, evaluate, observe, track,
+    TrackingMetrics, build_template, evaluate, observe_points, track,
 };
 
 use crate::BenchError;
@@ -180,8 +181,8 @@ pub fn run(
         let start = Instant::now();
         let mut s = cvt.for_frame(number);
         s.optimizer.iterations = settings.cvt_iterations;
-        // What the pipeline's `tessellate_frame` does, keeping the profile.
-        let frame = tessellate_surface(
+        // What the pipeline's `frame_sites` does, keeping the profile.
+        let frame = sites_of_surface(
             FrameSurface::Cloud(&captured),
             &CloudShapeSettings::default(),
             &s,
@@ -190,8 +191,8 @@ pub fn run(
         last_cvt_s.set(start.elapsed().as_secs_f64());
         cvt_s.push(last_cvt_s.get());
         cvt_profile.push((frame.profile, frame.result.phases));
-        let cells = frame.result.tessellation;
-        Ok(observe(Some(&cells), &captured, number, &ObserveSettings::default())?)
+        let inner = (&frame.result.sites[..], &frame.result.depth[..]);
+        Ok(observe_points(Some(inner), &captured, number, &ObserveSettings::default())?)
     };
     let mut fitted = |report: &FrameReport| {
         fit_s.push(report.seconds);
@@ -320,7 +321,7 @@ impl std::fmt::Display for TrackBench {
             &format!("  of which the CVT's {} iterations", s.cvt_iterations),
             &phase(|(_, c)| c.optimize),
         )?;
-        row("  of which the cells' output", &phase(|(_, c)| c.output))?;
+        row("  of which the cells' depths (no polyhedra)", &phase(|(_, c)| c.output))?;
         row("fit one frame", &self.fit_s)?;
         row("  of which association (E-steps)", &self.association_s)?;
         row("  of which block Cholesky solves", &self.solve_s)?;

@@ -7,8 +7,8 @@ use std::time::Instant;
 use tessera_core::{FrameGeometry, PointCloud, TriMesh};
 
 use crate::{
-    CloudShapeSettings, CvtError, CvtResult, CvtSettings, IterationReport, Shape,
-    check_cells_for_cloud, tessellate_with,
+    CloudShapeSettings, CvtError, CvtResult, CvtSettings, CvtSites, IterationReport, Shape,
+    check_cells_for_cloud, cvt_sites_with, tessellate_with,
 };
 
 /// What a frame's surface is, borrowed: a mesh (closed, or closed once vertices closer than
@@ -75,7 +75,49 @@ pub fn tessellate_surface(
     settings: &CvtSettings,
     on_iteration: &mut dyn FnMut(&IterationReport),
 ) -> Result<FrameCells, CvtError> {
-    let (shape, warnings, profile) = match surface {
+    let (shape, warnings, profile) = frame_shape(surface, shape_settings, settings.cells)?;
+    let result = tessellate_with(&shape, settings, on_iteration)?;
+    Ok(FrameCells { result, shape_volume: shape.volume(), warnings, profile })
+}
+
+/// A frame's CVT sites with their cells' centroids and depths, without the polyhedra
+/// ([`sites_of_surface`]).
+#[derive(Debug, Clone)]
+pub struct FrameSites {
+    /// The CVT's sites and their cells' mass properties.
+    pub result: CvtSites,
+    /// Volume of the frame's shape, cubic metres.
+    pub shape_volume: f64,
+    /// What the reconstruction warned about, empty for a mesh.
+    pub warnings: Vec<String>,
+    /// Where the frame's time went before the CVT.
+    pub profile: FrameProfile,
+}
+
+/// [`tessellate_surface`] without the output pass ([`cvt_sites_with`]): the sites, centroids
+/// and depths a frame's observations are made of.
+///
+/// # Errors
+/// As [`tessellate_surface`].
+pub fn sites_of_surface(
+    surface: FrameSurface<'_>,
+    shape_settings: &CloudShapeSettings,
+    settings: &CvtSettings,
+    on_iteration: &mut dyn FnMut(&IterationReport),
+) -> Result<FrameSites, CvtError> {
+    let (shape, warnings, profile) = frame_shape(surface, shape_settings, settings.cells)?;
+    let result = cvt_sites_with(&shape, settings, on_iteration)?;
+    Ok(FrameSites { result, shape_volume: shape.volume(), warnings, profile })
+}
+
+/// The shape of a frame's surface (a cloud's reconstructed, after checking that it resolves
+/// `cells` cells), what the reconstruction warned about, and where its time went.
+fn frame_shape(
+    surface: FrameSurface<'_>,
+    shape_settings: &CloudShapeSettings,
+    cells: usize,
+) -> Result<(Shape, Vec<String>, FrameProfile), CvtError> {
+    Ok(match surface {
         FrameSurface::Mesh(mesh) => {
             let start = Instant::now();
             let shape = Shape::from_mesh(mesh, &shape_settings.shape)?;
@@ -84,7 +126,7 @@ pub fn tessellate_surface(
             (shape, Vec::new(), profile)
         }
         FrameSurface::Cloud(cloud) => {
-            check_cells_for_cloud(cloud, settings.cells)?;
+            check_cells_for_cloud(cloud, cells)?;
             let (shape, report) = Shape::from_cloud(cloud, shape_settings)?;
             let profile = FrameProfile {
                 reconstruction: report.reconstruction_seconds,
@@ -96,7 +138,5 @@ pub fn tessellate_surface(
             };
             (shape, report.warnings, profile)
         }
-    };
-    let result = tessellate_with(&shape, settings, on_iteration)?;
-    Ok(FrameCells { result, shape_volume: shape.volume(), warnings, profile })
+    })
 }

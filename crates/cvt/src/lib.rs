@@ -6,7 +6,10 @@
 //! places random sites inside it, moves them by L-BFGS (or Lloyd) on the CVT energy
 //! `E = Σ_i ∫_{Ω_i} |x - x_i|^2` over the cells `Ω_i` of the Voronoi diagram restricted to
 //! the shape, and writes every cell as a convex polyhedron with its volume, centroid,
-//! neighbours (with the shared facet's area), boundary flag and depth.
+//! neighbours (with the shared facet's area), boundary flag and depth. Where only the sites
+//! and their cells' centroids and depths are wanted (a captured frame's observations for
+//! tracking), [`cvt_sites_with`] reads them from the optimisation's last evaluation and
+//! skips the output pass.
 //!
 //! Each cell is computed on its own from its nearest neighbours (Ray et al., "Meshless
 //! Voronoi on the GPU", 2018), with no global Delaunay and no tetrahedral mesh; boundary
@@ -64,7 +67,9 @@ pub mod tessellate;
 pub use cloud::{CloudReport, CloudShapeSettings, check_cells_for_cloud};
 pub use error::CvtError;
 pub use evaluate::{CpuEvaluator, EvalStats, Evaluation, Evaluator};
-pub use frame::{FrameCells, FrameProfile, FrameSurface, tessellate_surface};
+pub use frame::{
+    FrameCells, FrameProfile, FrameSites, FrameSurface, sites_of_surface, tessellate_surface,
+};
 pub use optimize::{IterationReport, optimize};
 pub use settings::{
     CvtSettings, Device, GPU_MAX_NEIGHBORS, GPU_MAX_PLANES, GPU_MAX_VERTICES, GpuSettings, Method,
@@ -72,5 +77,6 @@ pub use settings::{
 };
 pub use shape::{Shape, ShapeReport, ShapeSettings};
 pub use tessellate::{
-    CvtPhases, CvtResult, OutputStats, clipped_voronoi, random_sites, tessellate, tessellate_with,
+    CvtPhases, CvtResult, CvtSites, OutputStats, clipped_voronoi, cvt_sites_with, random_sites,
+    tessellate, tessellate_with,
 };

@@ -20,7 +20,9 @@ use tessera_core::{Adjacency, NO_NEIGHBOR, Polyhedra, Rng, Tessellation};
 use crate::CvtError;
 use crate::cell::STORE;
 use crate::device::AnyEvaluator;
-use crate::evaluate::{Context, CpuEvaluator, EvalStats, Evaluation, compute_cell, with_scratch};
+use crate::evaluate::{
+    Context, CpuEvaluator, EvalStats, Evaluation, Evaluator, compute_cell, with_scratch,
+};
 use crate::geom::Moments;
 use crate::hull::{NO_TAG, convex_hull};
 use crate::optimize::{IterationReport, optimize};
@@ -121,6 +123,121 @@ pub fn tessellate_with(
     settings: &CvtSettings,
     callback: &mut dyn FnMut(&IterationReport),
 ) -> Result<CvtResult, CvtError> {
+    let run = optimized_sites(shape, settings, callback)?;
+    let optimized = Instant::now();
+    let (tessellation, energy, eval_stats, output_stats) =
+        build_tessellation(shape, &run.sites, &settings.voronoi, run.evaluator.hints())?;
+    let done = Instant::now();
+    let phases = CvtPhases { output: (done - optimized).as_secs_f64(), ..run.phases };
+    Ok(CvtResult {
+        tessellation,
+        history: run.history,
+        energy,
+        eval_stats,
+        output_stats,
+        seconds: (done - run.start).as_secs_f64(),
+        phases,
+        evaluator: run.evaluator.describe(),
+    })
+}
+
+/// The optimised sites of a CVT and their restricted cells' mass properties, without the
+/// cells' polyhedra (see [`cvt_sites_with`]).
+#[derive(Debug, Clone, Default)]
+pub struct CvtSites {
+    /// The sites, metres.
+    pub sites: Vec<DVec3>,
+    /// Volume of each restricted cell, cubic metres (0 for an empty cell).
+    pub volumes: Vec<f64>,
+    /// Centroid of each restricted cell (the site itself for an empty cell).
+    pub centroids: Vec<DVec3>,
+    /// Whether each cell meets the surface.
+    pub boundary: Vec<bool>,
+    /// Distance from each centroid to the surface, metres.
+    pub depth: Vec<f64>,
+    /// Energy, gradient norm and time per iteration (entry 0: the initial sites).
+    pub history: Vec<IterationReport>,
+    /// The CVT energy of the restricted cells at the sites, m^5.
+    pub energy: f64,
+    /// Counts of the evaluation at the sites.
+    pub eval_stats: EvalStats,
+    /// Seconds for the whole run.
+    pub seconds: f64,
+    /// Where those seconds went (`output`: the depths, and the evaluation at the sites when
+    /// there was no iteration).
+    pub phases: CvtPhases,
+    /// What evaluated the energy and gradient.
+    pub evaluator: String,
+}
+
+impl CvtSites {
+    /// Number of sites.
+    pub fn len(&self) -> usize {
+        self.sites.len()
+    }
+
+    /// Whether there is no site.
+    pub fn is_empty(&self) -> bool {
+        self.sites.is_empty()
+    }
+}
+
+/// The CVT's sites with their cells' volumes, centroids and depths, read from the
+/// optimisation's last evaluation: what a per-frame observation needs, without the output
+/// pass that builds every cell's polyhedron and adjacency (about a third of the iterations'
+/// time). The sites are those [`tessellate_with`] gives for the same settings, bit for bit;
+/// the centroids and depths agree with its [`Tessellation`]'s for interior cells up to
+/// rounding, and for boundary cells are the exact restricted cell's (the tessellation's are its
+/// polyhedron's, which bridges concavities of the surface).
+///
+/// # Errors
+/// As [`tessellate`].
+pub fn cvt_sites_with(
+    shape: &Shape,
+    settings: &CvtSettings,
+    callback: &mut dyn FnMut(&IterationReport),
+) -> Result<CvtSites, CvtError> {
+    let mut run = optimized_sites(shape, settings, callback)?;
+    let optimized = Instant::now();
+    if run.current.centroids.len() != run.sites.len() {
+        // No iteration ran: evaluate the initial sites once.
+        run.evaluator.evaluate(&run.sites, &mut run.current)?;
+    }
+    let current = run.current;
+    let depth = current.centroids.par_iter().with_min_len(64).map(|&c| shape.distance(c)).collect();
+    let done = Instant::now();
+    Ok(CvtSites {
+        sites: run.sites,
+        volumes: current.volumes,
+        centroids: current.centroids,
+        boundary: current.boundary,
+        depth,
+        history: run.history,
+        energy: current.energy,
+        eval_stats: current.stats,
+        seconds: (done - run.start).as_secs_f64(),
+        phases: CvtPhases { output: (done - optimized).as_secs_f64(), ..run.phases },
+        evaluator: run.evaluator.describe(),
+    })
+}
+
+/// A CVT's sites after the optimisation, with the evaluation at them (empty when no
+/// iteration ran) and the evaluator (which holds the box hints for a later pass).
+struct OptimizedSites<'a> {
+    start: Instant,
+    sites: Vec<DVec3>,
+    current: Evaluation,
+    evaluator: AnyEvaluator<'a>,
+    history: Vec<IterationReport>,
+    /// `sites`, `evaluator` and `optimize` filled.
+    phases: CvtPhases,
+}
+
+fn optimized_sites<'a>(
+    shape: &'a Shape,
+    settings: &CvtSettings,
+    callback: &mut dyn FnMut(&IterationReport),
+) -> Result<OptimizedSites<'a>, CvtError> {
     let start = Instant::now();
     settings.validate()?;
     let mut sites = random_sites(shape, settings.cells, settings.seed)?;
@@ -134,25 +251,13 @@ pub fn tessellate_with(
         Vec::new()
     };
     let optimized = Instant::now();
-    let (tessellation, energy, eval_stats, output_stats) =
-        build_tessellation(shape, &sites, &settings.voronoi, evaluator.hints())?;
-    let done = Instant::now();
     let phases = CvtPhases {
         sites: (placed - start).as_secs_f64(),
         evaluator: (ready - placed).as_secs_f64(),
         optimize: (optimized - ready).as_secs_f64(),
-        output: (done - optimized).as_secs_f64(),
+        output: 0.0,
     };
-    Ok(CvtResult {
-        tessellation,
-        history,
-        energy,
-        eval_stats,
-        output_stats,
-        seconds: (done - start).as_secs_f64(),
-        phases,
-        evaluator: evaluator.describe(),
-    })
+    Ok(OptimizedSites { start, sites, current, evaluator, history, phases })
 }
 
 /// The clipped Voronoi tessellation of given sites (no optimisation).

@@ -267,3 +267,47 @@ fn planar_slab_adjacency_matches_spade_delaunay() {
         }
     }
 }
+
+#[test]
+fn sites_without_the_output_pass_match_the_tessellation() {
+    use tessera_cvt::cvt_sites_with;
+    // A torus: concave, so boundary cells' polyhedra (hulls) and restricted cells differ.
+    let shape =
+        Shape::from_mesh(&primitives::torus(1.0, 0.35, 48, 24), &ShapeSettings::default()).unwrap();
+    for iterations in [0, 4] {
+        let mut settings = CvtSettings { cells: 600, seed: 5, ..Default::default() };
+        settings.optimizer.iterations = iterations;
+        let full = tessellate(&shape, &settings).unwrap();
+        let light = cvt_sites_with(&shape, &settings, &mut |_| {}).unwrap();
+        let t = &full.tessellation;
+        assert_eq!(light.len(), t.len());
+        assert_eq!(light.sites, t.sites, "the same sites, bit for bit");
+        assert_eq!(light.history.len(), full.history.len());
+        assert_eq!(light.volumes.len(), t.len());
+        assert_eq!(light.depth.len(), t.len());
+        // The restricted cells partition the shape.
+        let total: f64 = light.volumes.iter().sum();
+        assert!((total - shape.volume()).abs() < 1e-9 * shape.volume(), "{total}");
+        let size = (shape.volume() / t.len() as f64).cbrt();
+        let mut interior = 0;
+        for i in 0..t.len() {
+            assert!(light.depth[i] >= 0.0 && light.depth[i].is_finite());
+            assert_eq!(light.depth[i], shape.distance(light.centroids[i]));
+            if !t.boundary[i] {
+                interior += 1;
+                assert!(!light.boundary[i]);
+                let d = (light.centroids[i] - t.centroids[i]).length();
+                assert!(d < 1e-9 * size, "cell {i}: centroid {d} m off");
+                assert!((light.volumes[i] - t.volumes[i]).abs() < 1e-9 * t.volumes[i]);
+                assert!((light.depth[i] - t.depth[i]).abs() < 1e-9 * size);
+            } else {
+                // A boundary cell's polyhedron bridges the surface's concavities: its centroid
+                // stays within the cell.
+                let d = (light.centroids[i] - t.centroids[i]).length();
+                assert!(d < 0.5 * size, "boundary cell {i}: centroid {d} m off");
+            }
+        }
+        assert!(interior > 100, "{interior} interior cells");
+        assert!((light.energy - full.energy).abs() < 1e-6 * full.energy);
+    }
+}

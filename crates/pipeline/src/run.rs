@@ -45,7 +45,7 @@ pub use crate::report::{
 pub use crate::stages::capture::{
     is_closed_solid, open_mesh_cloud, read_oriented_frame, without_clutter,
 };
-pub use crate::stages::cvt::tessellate_frame;
+pub use crate::stages::cvt::{frame_sites, tessellate_frame};
 pub use crate::stages::track::{recorded_truth, track_record};
 
 /// Runs a scene's stages, reusing what the cache holds.

@@ -12,7 +12,8 @@
 //!   graph ([`Template`]).
 //! - [`observe()`]: one frame's observations from that frame's own data only: its CVT sites
 //!   with their depth (inner points) and a subsample of its oriented points
-//!   ([`Observations`]).
+//!   ([`Observations`]); [`observe_points`] takes the sites and depths alone, as the pipeline's
+//!   CVT stage computes them without the cells' polyhedra.
 //! - [`Tracker`] (or [`track`] for a whole sequence): a rigid transform per patch per frame,
 //!   by soft ICP / EM with compatibility tests and an outlier class, a local rigidity prior
 //!   against a mean pose over a sliding window, and Gauss-Newton on the block-sparse normal
@@ -98,7 +99,7 @@ pub mod template;
 pub use error::TrackError;
 pub use fit::{FrameReport, FrameStatus, TrackResult, Tracker, TrackerState, track};
 pub use metrics::{EvalSettings, TrackingMetrics, evaluate, sample_surface_points};
-pub use observe::{Observations, observe};
+pub use observe::{Observations, observe, observe_points};
 pub use patches::{Patches, cluster};
 pub use settings::{
     CellBlend, ObserveSettings, PatchDistance, SURFACE_POINTS, TemplateSettings, TrackSettings,

@@ -76,12 +76,31 @@ pub fn observe(
     frame: i64,
     settings: &ObserveSettings,
 ) -> Result<Observations, TrackError> {
-    settings.validate()?;
-    let mut obs = Observations::default();
     if let Some(t) = tessellation {
         t.validate().map_err(|e| geometry(format!("frame {frame} tessellation"), e))?;
-        obs.inner_positions = t.sites.clone();
-        obs.inner_depths = t.depth.clone();
+    }
+    observe_points(tessellation.map(|t| (&t.sites[..], &t.depth[..])), cloud, frame, settings)
+}
+
+/// [`observe`] from the inner points alone: `inner` holds the frame's CVT sites and their
+/// cells' depths (as `tessera_cvt::cvt_sites_with` gives them, without the cells'
+/// polyhedra), or `None`.
+///
+/// # Errors
+/// [`TrackError::Mismatch`] when `inner`'s two arrays differ in length,
+/// [`TrackError::Geometry`] for a value that is not finite, and the errors of [`observe`].
+pub fn observe_points(
+    inner: Option<(&[DVec3], &[f64])>,
+    cloud: &PointCloud,
+    frame: i64,
+    settings: &ObserveSettings,
+) -> Result<Observations, TrackError> {
+    settings.validate()?;
+    let mut obs = Observations::default();
+    if let Some((sites, depths)) = inner {
+        obs.inner_positions = sites.to_vec();
+        obs.inner_depths = depths.to_vec();
+        obs.validate()?;
     }
     if cloud.is_empty() {
         return Ok(obs);

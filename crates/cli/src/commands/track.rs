@@ -29,7 +29,7 @@ use tessera_io::{
     FramePattern, FrameSpec, PlyFormat, TrackRecord, read_tessellation, read_tracks, scan_sequence,
     write_tessellation, write_tracks,
 };
-use tessera_pipeline::run::{read_oriented_frame, tessellate_frame};
+use tessera_pipeline::run::{frame_sites, read_oriented_frame, tessellate_frame};
 
 /// Points sampled on each frame delivered as a mesh, as many as the virtual capture's default.
 const MESH_POINTS: usize = 100_000;
@@ -40,7 +40,7 @@ const MESH_POINTS: usize = 100_000;
 const SAME_ACTOR_VOLUME_RATIO: f64 = 1.5;
 use tessera_track::{
     EvalSettings, FrameReport, FrameStatus, Observations, ObserveSettings, TemplateSettings,
-    TrackResult, TrackSettings, TrackingMetrics, build_template, evaluate, observe,
+    TrackResult, TrackSettings, TrackingMetrics, build_template, evaluate, observe_points,
 };
 
 use super::{Context, bad_input};
@@ -304,13 +304,25 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
         let frame = found[i].0;
         let cloud = read_cloud(i)?;
         let t0 = Instant::now();
-        let cells = match cells_pattern.as_ref().map(|p| p.path(frame)).filter(|p| p.exists()) {
-            Some(path) => Some(read_tessellation(&path)?),
+        // The frame's inner points: its CVT sites and their cells' depths, with the cells'
+        // total volume (the CVT's cells without their polyhedra, as the pipeline's stage).
+        let inner = match cells_pattern.as_ref().map(|p| p.path(frame)).filter(|p| p.exists()) {
+            Some(path) => {
+                let t = read_tessellation(&path)?;
+                t.validate().map_err(|e| {
+                    bad_input(format!("{}: not a valid tessellation: {e}", path.display()))
+                })?;
+                let volume = t.volumes.iter().sum::<f64>();
+                Some((t.sites, t.depth, volume))
+            }
             None if cloud.is_empty() => None,
             None => {
                 let s = cvt_settings(args.cells, args.cvt_iterations, args.seed, frame);
-                match tessellate_frame(&cloud, &s) {
-                    Ok(t) => Some(t),
+                match frame_sites(&cloud, &s) {
+                    Ok(c) => {
+                        let volume = c.volumes.iter().sum::<f64>();
+                        Some((c.sites, c.depth, volume))
+                    }
                     Err(e) => {
                         // A frame whose surface cannot be rebuilt keeps its surface points.
                         warnings.push(format!(
@@ -322,8 +334,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
             }
         };
         cvt_seconds.push(t0.elapsed().as_secs_f64());
-        if let Some(cells) = &cells {
-            let volume: f64 = cells.volumes.iter().sum();
+        if let Some((_, _, volume)) = &inner {
             let ratio = volume / template_volume;
             if !(1.0 / SAME_ACTOR_VOLUME_RATIO..=SAME_ACTOR_VOLUME_RATIO).contains(&ratio) {
                 return Err(bad_input(format!(
@@ -337,7 +348,8 @@ pub fn run(ctx: &Context, args: Args) -> Result<()> {
                 )));
             }
         }
-        Ok(observe(cells.as_ref(), &cloud, frame, &observe_settings)?)
+        let inner = inner.as_ref().map(|(sites, depth, _)| (&sites[..], &depth[..]));
+        Ok(observe_points(inner, &cloud, frame, &observe_settings)?)
     };
     let mut fitted = |report: &FrameReport| {
         progress.message(format!(

@@ -8,9 +8,11 @@ use std::time::Instant;
 use rayon::prelude::*;
 use tessera_capture::CaptureSettings;
 use tessera_core::Tessellation;
-use tessera_cvt::{CloudShapeSettings, CvtSettings, FrameSurface, tessellate_surface};
+use tessera_cvt::{
+    CloudShapeSettings, CvtSettings, CvtSites, FrameSurface, sites_of_surface, tessellate_surface,
+};
 use tessera_io::PlyFormat;
-use tessera_track::{Observations, ObserveSettings, observe};
+use tessera_track::{Observations, ObserveSettings, observe_points};
 
 use super::capture::{Input, frame_cloud};
 use super::{Found, Run, cancelled};
@@ -176,7 +178,7 @@ fn frame_work(
         let payload = tessera_io::ply::ply_to_bytes(&ply, "template")?;
         return Ok(FrameWork { payload, cells: tess.len(), capture_seconds, warning: None, note });
     }
-    let (cells, warning) = match tessellate_frame(&cloud, &settings) {
+    let (cells, warning) = match frame_sites(&cloud, &settings) {
         Ok(t) => (Some(t), None),
         // A frame whose surface cannot be rebuilt keeps its surface points, as `tessera track`.
         Err(e) => (
@@ -184,10 +186,11 @@ fn frame_work(
             Some(format!("frame {f}: no tessellation ({e}); fitting its surface points only")),
         ),
     };
-    let obs = observe(cells.as_ref(), &cloud, f, observe_settings)?;
+    let inner = cells.as_ref().map(|c| (&c.sites[..], &c.depth[..]));
+    let obs = observe_points(inner, &cloud, f, observe_settings)?;
     Ok(FrameWork {
         payload: obs.to_bytes(),
-        cells: cells.as_ref().map_or(0, Tessellation::len),
+        cells: cells.as_ref().map_or(0, CvtSites::len),
         capture_seconds,
         warning,
         note,
@@ -208,6 +211,21 @@ pub fn tessellate_frame(
     let surface = FrameSurface::Cloud(cloud);
     let cells = tessellate_surface(surface, &CloudShapeSettings::default(), settings, &mut |_| {})?;
     Ok(cells.result.tessellation)
+}
+
+/// The CVT sites of one captured frame with their cells' depths, as the stages observe a
+/// frame other than the template's: [`tessellate_frame`] without the cells' polyhedra
+/// ([`sites_of_surface`]); the same sites.
+///
+/// # Errors
+/// As [`tessellate_frame`].
+pub fn frame_sites(
+    cloud: &tessera_core::PointCloud,
+    settings: &CvtSettings,
+) -> Result<CvtSites, tessera_cvt::CvtError> {
+    let surface = FrameSurface::Cloud(cloud);
+    let sites = sites_of_surface(surface, &CloudShapeSettings::default(), settings, &mut |_| {})?;
+    Ok(sites.result)
 }
 
 /// Whether a cached frame decodes (its payload is not kept: tracking reads it again).

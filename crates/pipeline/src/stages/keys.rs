@@ -29,6 +29,11 @@ pub(crate) const PIPELINE_VERSION: &str = "tessera-pipeline/1";
 /// morph weights none negative), so that a cached export is written again.
 pub(crate) const EXPORT_REVISION: u32 = 8;
 
+/// Bumped when a frame's observations are computed otherwise for the same settings (2: the
+/// inner points' depths from the CVT's last evaluation, without the cells' polyhedra), so that
+/// cached observations, and the tracks fitted to them, are computed again.
+pub(crate) const OBSERVE_REVISION: u32 = 2;
+
 /// The keys of a run.
 pub(crate) struct Keys<'a> {
     scene: &'a Scene,
@@ -113,7 +118,8 @@ impl<'a> Keys<'a> {
             .str(&format!("{:?}", self.scene.cvt_settings(f, false)))
             .str(&format!("{:?}", CloudShapeSettings::default()))
             .str(&format!("{:?}", self.observe))
-            .i64(f);
+            .i64(f)
+            .u64(u64::from(OBSERVE_REVISION));
         k.finish()
     }
 
