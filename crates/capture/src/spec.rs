@@ -15,7 +15,8 @@ use crate::{AnimatedSource, CaptureError, CaptureSettings, Motion};
 /// Where a source comes from, as written on a command line.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum SourceSpec {
-    /// A built-in procedural motion: `builtin:runner`, `builtin:jumper`, `builtin:rest`.
+    /// A built-in procedural motion: `builtin:runner`, `builtin:jumper`, `builtin:rest`,
+    /// `builtin:dancer`.
     Builtin(Motion),
     /// A glTF file (`.glb` / `.gltf`) and, optionally, a clip name or index after `#`. Without
     /// a clip, the first one (or the static pose when there is none).
@@ -135,9 +136,13 @@ mod tests {
         assert_eq!(s.to_string(), "dir/CesiumMan.glb#Walk");
         let s = SourceSpec::parse("a#b/c.GLB").unwrap();
         assert_eq!(s, SourceSpec::Gltf { path: "a#b/c.GLB".into(), clip: None });
+        assert_eq!(
+            SourceSpec::parse("builtin:dancer").unwrap(),
+            SourceSpec::Builtin(Motion::Dance)
+        );
         assert!(matches!(
-            SourceSpec::parse("builtin:dancer"),
-            Err(CaptureError::UnknownBuiltin { name, known }) if name == "dancer" && known.contains("runner")
+            SourceSpec::parse("builtin:walker"),
+            Err(CaptureError::UnknownBuiltin { name, known }) if name == "walker" && known.contains("dancer")
         ));
         let s = SourceSpec::parse("seq/mesh_####.obj").unwrap();
         assert_eq!(s, SourceSpec::MeshSequence { pattern: "seq/mesh_####.obj".into() });

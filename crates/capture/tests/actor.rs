@@ -235,3 +235,59 @@ fn coarsest_and_a_fine_resolution_still_give_one_closed_piece() {
         assert!(topo.is_watertight() && topo.components == 1, "{resolution}: {topo:?}");
     }
 }
+
+#[test]
+fn the_dancer_wears_a_skirt_that_turns_with_the_hips_and_twists_its_limbs() {
+    let actor = ProceduralActor::new(Motion::Dance, &ActorSettings::default()).unwrap();
+    assert_eq!(actor.name(), "builtin:dancer");
+    let mesh = actor.rest_mesh();
+    let topo = mesh.topology();
+    assert!(topo.is_watertight() && topo.components == 1, "{topo:?}");
+    // The skirt: at hip-to-knee height the body is about 50 cm across, where the runner's two
+    // thighs span about 36 cm.
+    let width_at = |m: &tessera_core::TriMesh, y: f32| {
+        let xs = m.positions.iter().filter(|p| (p.y - y).abs() < 0.02).map(|p| p.x);
+        let (lo, hi) =
+            xs.fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        hi - lo
+    };
+    let dancer_width = width_at(mesh, 0.72);
+    let runner_width = width_at(runner().rest_mesh(), 0.72);
+    assert!(
+        dancer_width > 0.45 && dancer_width > runner_width + 0.08,
+        "{dancer_width} {runner_width}"
+    );
+    // Volume stays within 5% over the cycle and the feet stay on or above the ground.
+    let (min, max, mean) = volume_variation(&actor, 42);
+    assert!((max - min) / mean < 0.05, "volume {min} .. {max}");
+    let cycle = actor.settings().cycle;
+    for i in 0..24 {
+        let m = actor.mesh(cycle * i as f32 / 24.0).unwrap();
+        assert!(m.aabb().min.y > -1e-4 && m.aabb().min.y < 0.02, "{:?}", m.aabb());
+    }
+    // Turning: a point on the skirt's front at rest is carried about the vertical axis by the
+    // hips' 35 degrees at a quarter cycle, while the skirt's outline barely changes.
+    let front = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| (p.y - 0.65).abs() < 0.02 && p.x.abs() < 0.03)
+        .max_by(|a, b| a.1.z.total_cmp(&b.1.z))
+        .map(|(i, _)| i)
+        .unwrap();
+    let p0 = actor.mesh(0.0).unwrap().positions[front];
+    let p1 = actor.mesh(0.25 * cycle).unwrap().positions[front];
+    let angle = |p: Vec3| p.x.atan2(p.z).to_degrees();
+    let turned = angle(p1) - angle(p0);
+    assert!(turned.abs() > 20.0, "the skirt turned {turned} degrees");
+    // Twisting: a hand's back turns about the forearm by tens of degrees between two phases,
+    // while the wrist stays within a few centimetres of where the elbow's flexion puts it.
+    let poses0 = actor.bone_poses(0.0);
+    let poses1 = actor.bone_poses(0.5 * cycle);
+    let fore = body::L_FOREARM;
+    let relative = |p: &[tessera_core::RigidPose; BONE_COUNT]| {
+        p[body::L_UPPER_ARM].rotation.inverse() * p[fore].rotation
+    };
+    let twist = relative(&poses0).angle_between(relative(&poses1)).to_degrees();
+    assert!(twist > 60.0, "forearm twist {twist} degrees");
+}

@@ -103,7 +103,7 @@ fn bad_input_exits_non_zero_naming_the_problem() {
             &["capture", "--source", "missing.glb", "--frames", "1", "--out", "x/f.####.ply"],
             "missing.glb",
         ),
-        (&["capture", "--source", "builtin:dancer", "--out", "x/f.####.ply"], "dancer"),
+        (&["capture", "--source", "builtin:walker", "--out", "x/f.####.ply"], "walker"),
         (&["capture", "--points", "0", "--frames", "1", "--out", "x/f.####.ply"], "points"),
         (&["capture", "--noise", "-0.5", "--frames", "1", "--out", "x/f.####.ply"], "noise"),
         (&["capture", "--frames", "1", "--out", "x/frame.ply"], "frame.ply"),

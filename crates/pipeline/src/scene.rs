@@ -167,8 +167,8 @@ pub struct TargetSection {
 #[serde(default, deny_unknown_fields)]
 pub struct InputSection {
     /// An animated source to capture: `builtin:runner`, `builtin:jumper`, `builtin:rest`,
-    /// `FILE.glb`, `FILE.glb#clip`, or a fixed-topology mesh sequence `seq/mesh_####.obj`
-    /// (default none). Exactly one of `source` and `pattern`.
+    /// `builtin:dancer`, `FILE.glb`, `FILE.glb#clip`, or a fixed-topology mesh sequence
+    /// `seq/mesh_####.obj` (default none). Exactly one of `source` and `pattern`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
     /// Per-frame oriented point clouds, a pattern with a frame token: `dir/frame.####.ply`

@@ -201,6 +201,13 @@ fn ellipsoid(bone: BoneId, center: Vec3, radii: Vec3) -> Primitive {
     Primitive { bone, shape: Shape::Ellipsoid { center, radii } }
 }
 
+/// A loose skirt for the 1.8 m figure: a bell from the waist to just above the knees,
+/// carried by the pelvis (so it turns with the hips; where the thighs reach its hem they carry
+/// the hem with them), a little wider across than deep.
+pub fn skirt() -> Primitive {
+    ellipsoid(PELVIS, Vec3::new(0.0, 0.74, 0.0), Vec3::new(0.25, 0.25, 0.22))
+}
+
 /// The primitives of a 1.8 m figure in the rest pose.
 pub fn primitives() -> Vec<Primitive> {
     let mut p = vec![
@@ -259,11 +266,18 @@ impl Body {
     /// The body scaled to `height` (metres; the measurements are for 1.8 m) with a smooth
     /// union of blend radius `blend` (metres).
     pub fn new(height: f32, blend: f32) -> Body {
+        Body::dressed(height, blend, false)
+    }
+
+    /// [`Body::new`], in a loose skirt when `skirt` is set ([`skirt`]).
+    pub fn dressed(height: f32, blend: f32, skirt: bool) -> Body {
         let s = height / 1.8;
-        let primitives = primitives()
-            .into_iter()
-            .map(|p| Primitive { bone: p.bone, shape: p.shape.scaled(s) })
-            .collect();
+        let mut all = primitives();
+        if skirt {
+            all.push(self::skirt());
+        }
+        let primitives =
+            all.into_iter().map(|p| Primitive { bone: p.bone, shape: p.shape.scaled(s) }).collect();
         let mut bones = bones();
         for b in &mut bones {
             b.pivot *= s;

@@ -144,7 +144,8 @@ impl ProceduralActor {
     pub fn new(motion: Motion, settings: &ActorSettings) -> Result<ProceduralActor, CaptureError> {
         settings.validate()?;
         let scale = settings.height / 1.8;
-        let body = Body::new(settings.height, settings.blend_radius);
+        // The dancer wears a skirt; the other motions do not.
+        let body = Body::dressed(settings.height, settings.blend_radius, motion == Motion::Dance);
         let h = settings.resolution;
         let (lo, hi) = body.bounds();
         let margin = body.blend + 3.0 * h;

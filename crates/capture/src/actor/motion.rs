@@ -24,11 +24,17 @@ pub enum Motion {
     Jump,
     /// Standing still in the rest pose (arms 25 degrees away from the body).
     Rest,
+    /// Dancing in place in a loose skirt: the hips turn 35 degrees each way and the chest
+    /// against them, the arms are raised and twist about their own length (the forearms 70
+    /// degrees each way), the thighs turn about theirs, and one leg kicks out per cycle. The
+    /// twists and the skirt, which turns with the hips, are surfaces moving along themselves:
+    /// the hard case for tracking (the shape barely changes while its points slide).
+    Dance,
 }
 
 impl Motion {
     /// Every built-in motion.
-    pub const ALL: [Motion; 3] = [Motion::Run, Motion::Jump, Motion::Rest];
+    pub const ALL: [Motion; 4] = [Motion::Run, Motion::Jump, Motion::Rest, Motion::Dance];
 
     /// The name used in `builtin:NAME` source specifications.
     pub fn name(self) -> &'static str {
@@ -36,10 +42,11 @@ impl Motion {
             Motion::Run => "runner",
             Motion::Jump => "jumper",
             Motion::Rest => "rest",
+            Motion::Dance => "dancer",
         }
     }
 
-    /// The motion called `name` (`runner`, `jumper`, `rest`), if there is one.
+    /// The motion called `name` (`runner`, `jumper`, `rest`, `dancer`), if there is one.
     pub fn from_name(name: &str) -> Option<Motion> {
         Motion::ALL.into_iter().find(|m| m.name() == name)
     }
@@ -139,6 +146,7 @@ impl Motion {
             Motion::Run => run(phase, scale),
             Motion::Jump => jump(phase, scale),
             Motion::Rest => LocalPose { rotations: [Quat::IDENTITY; BONE_COUNT], lift: 0.0 },
+            Motion::Dance => dance(phase),
         }
     }
 }
@@ -225,6 +233,42 @@ fn jump(phase: f32, scale: f32) -> LocalPose {
     LocalPose { rotations: r, lift }
 }
 
+/// Rotation about a limb's own length: `axis` is the limb's rest direction (degrees).
+fn twist(axis: Vec3, angle: f32) -> Quat {
+    Quat::from_axis_angle(axis.normalize(), deg(angle))
+}
+
+fn dance(phase: f32) -> LocalPose {
+    let mut r = [Quat::IDENTITY; BONE_COUNT];
+    let turn = (TAU * phase).sin();
+    r[PELVIS] = yaw(35.0 * turn);
+    r[SPINE] = yaw(-15.0 * turn) * lean(4.0 * (2.0 * TAU * phase).cos());
+    r[CHEST] = yaw(-25.0 * turn);
+    r[NECK] = yaw(10.0 * turn);
+    r[HEAD] = yaw(12.0 * turn) * lean(-3.0);
+    // A little bounce at twice the cycle's rate.
+    let bounce = 0.5 - 0.5 * (2.0 * TAU * phase).cos();
+    for (side, offset, thigh, shin, foot, upper, fore) in [
+        (1.0, 0.0, L_THIGH, L_SHIN, L_FOOT, L_UPPER_ARM, L_FOREARM),
+        (-1.0, 0.5, R_THIGH, R_SHIN, R_FOOT, R_UPPER_ARM, R_FOREARM),
+    ] {
+        let p = phase + offset;
+        let wave = (TAU * p).sin();
+        let arm = arm_direction(side);
+        // Raised to the side and swinging forward and back, twisting along the arm.
+        r[upper] = shoulder(side, 25.0 * wave, -40.0 - 15.0 * wave) * twist(arm, 40.0 * wave);
+        r[fore] = elbow(side, 35.0 + 20.0 * (TAU * (p - 0.2)).cos())
+            * twist(arm, 70.0 * (TAU * (p + 0.1)).sin());
+        // The thigh turns about its length; one kick forward per cycle on each leg in turn.
+        let kick = bump(p, 0.25, 0.08);
+        let leg = Vec3::new(0.0, -1.0, 0.0);
+        r[thigh] = hip(10.0 * bounce + 55.0 * kick) * twist(leg, 25.0 * side * wave);
+        r[shin] = knee(20.0 * bounce + 25.0 * kick);
+        r[foot] = ankle(-20.0 * kick);
+    }
+    LocalPose { rotations: r, lift: 0.0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,7 +278,7 @@ mod tests {
         for m in Motion::ALL {
             assert_eq!(Motion::from_name(m.name()), Some(m));
         }
-        assert_eq!(Motion::from_name("dancer"), None);
+        assert_eq!(Motion::from_name("walker"), None);
     }
 
     #[test]

@@ -23,9 +23,10 @@ use crate::progress::Progress;
 /// Arguments of `tessera capture`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// What to capture: builtin:runner, builtin:jumper, builtin:rest, FILE.glb, FILE.glb#clip,
-    /// FILE.glb#index, or a fixed-topology mesh sequence (seq/mesh_####.obj: one mesh per
-    /// frame, the same vertices and triangles in every file, its file numbers the frames).
+    /// What to capture: builtin:runner, builtin:jumper, builtin:rest, builtin:dancer (in a
+    /// skirt, twisting), FILE.glb, FILE.glb#clip, FILE.glb#index, or a fixed-topology mesh
+    /// sequence (seq/mesh_####.obj: one mesh per frame, the same vertices and triangles in
+    /// every file, its file numbers the frames).
     #[arg(long, default_value = "builtin:runner")]
     pub source: String,
     /// Frames to capture: 1-126, 1-240x2, 1,5,9 (default: 1-126, or every frame of a mesh
