@@ -1,6 +1,8 @@
 //! Rays against a triangle mesh: a bounding-volume hierarchy (median splits on the longest
 //! axis, four triangles a leaf) and the first hit along a ray (Möller–Trumbore), for the
-//! cameras of the multi-view studio.
+//! cameras of the multi-view studio. The children are visited nearer first along the ray, so
+//! that a hit found early culls the farther subtrees; the hit does not depend on that order
+//! (equal distances go to the lower triangle index).
 
 use glam::Vec3;
 use tessera_core::TriMesh;
@@ -9,13 +11,15 @@ use tessera_core::TriMesh;
 const LEAF: usize = 4;
 
 /// A node: its box, and either two children (`count == 0`: `first` is the left child, the
-/// right one follows it) or `count` triangles from `first` in [`RayMesh::order`].
+/// right one follows it, split along `axis` with the lower centres on the left) or `count`
+/// triangles from `first` in [`RayMesh::order`].
 #[derive(Debug, Clone, Copy)]
 struct Node {
     lo: Vec3,
     hi: Vec3,
     first: u32,
     count: u32,
+    axis: u32,
 }
 
 /// The first surface a ray meets.
@@ -44,7 +48,7 @@ impl<'a> RayMesh<'a> {
             (0..mesh.triangles.len()).map(|t| mesh.corners(t).iter().sum::<Vec3>() / 3.0).collect();
         let mut order: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
         let mut nodes = Vec::with_capacity(2 * mesh.triangles.len() / LEAF + 1);
-        nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
+        nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0, axis: 0 });
         // (node, range start, range end), built depth first.
         let mut todo = vec![(0usize, 0usize, order.len())];
         while let Some((n, start, end)) = todo.pop() {
@@ -72,9 +76,10 @@ impl<'a> RayMesh<'a> {
                 centres[a as usize][axis].total_cmp(&centres[b as usize][axis]).then(a.cmp(&b))
             });
             let left = nodes.len();
-            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
-            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
+            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0, axis: 0 });
+            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0, axis: 0 });
             nodes[n].first = left as u32;
+            nodes[n].axis = axis as u32;
             todo.push((left + 1, mid, end));
             todo.push((left, start, mid));
         }
@@ -102,13 +107,22 @@ impl<'a> RayMesh<'a> {
                 let range = node.first as usize..(node.first + node.count) as usize;
                 for &t in &self.order[range] {
                     if let Some(hit) = self.triangle_hit(t, origin, direction, limit) {
-                        limit = hit.t;
-                        best = Some(hit);
+                        // A tie goes to the lower index, whatever order the leaves came in.
+                        if hit.t < limit || best.is_some_and(|b| t < b.triangle) {
+                            limit = hit.t;
+                            best = Some(hit);
+                        }
                     }
                 }
             } else if top + 2 <= stack.len() {
-                stack[top] = node.first;
-                stack[top + 1] = node.first + 1;
+                // The nearer child is popped first.
+                let (near, far) = if direction[node.axis as usize] >= 0.0 {
+                    (node.first, node.first + 1)
+                } else {
+                    (node.first + 1, node.first)
+                };
+                stack[top] = far;
+                stack[top + 1] = near;
                 top += 2;
             }
         }
@@ -135,7 +149,7 @@ impl<'a> RayMesh<'a> {
             return None;
         }
         let d = e2.dot(q) * inv;
-        (d > 1e-6 && d < limit).then_some(Hit {
+        (d > 1e-6 && d <= limit).then_some(Hit {
             t: d,
             triangle: t,
             barycentric: [1.0 - u - v, u, v],
@@ -186,5 +200,34 @@ mod tests {
             hits += usize::from(fast.is_some());
         }
         assert!(hits > 50, "{hits}");
+    }
+
+    #[test]
+    fn a_ray_through_a_shared_edge_takes_the_lower_triangle_index() {
+        // Two triangles of the plane z = 0 sharing the edge x = 0; a ray straight down onto
+        // a point of that edge meets both at the same distance, with either order of storage.
+        let positions = vec![
+            Vec3::new(0.0, -1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(-1.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+        ];
+        for triangles in [vec![[0, 1, 2], [1, 0, 3]], vec![[1, 0, 3], [0, 1, 2]]] {
+            // Padding triangles far away, so that the two land in different leaves.
+            let mut positions = positions.clone();
+            let mut triangles = triangles.clone();
+            for k in 0..40u32 {
+                let c = Vec3::new(5.0 + k as f32, 5.0, 0.0);
+                positions.extend([c, c + Vec3::X * 0.5, c + Vec3::Y * 0.5]);
+                triangles.push([4 + 3 * k, 5 + 3 * k, 6 + 3 * k]);
+            }
+            let mesh = TriMesh::new(positions, triangles);
+            let rays = RayMesh::new(&mesh);
+            for d in [Vec3::NEG_Z, Vec3::new(0.3, 0.0, -1.0).normalize()] {
+                let origin = Vec3::new(0.0, 0.25, 0.0) - d * 2.0;
+                let hit = rays.first_hit(origin, d, f32::INFINITY).unwrap();
+                assert_eq!(hit.triangle, 0, "{d:?}");
+            }
+        }
     }
 }

@@ -29,6 +29,11 @@ pub(crate) const PIPELINE_VERSION: &str = "tessera-pipeline/1";
 /// morph weights none negative), so that a cached export is written again.
 pub(crate) const EXPORT_REVISION: u32 = 8;
 
+/// Bumped when the virtual capture gives other points for the same settings (2: the
+/// multi-view studio's rays take the lower triangle index on an exact tie of distances), so
+/// that cached frames are captured again.
+pub(crate) const CAPTURE_REVISION: u32 = 2;
+
 /// Bumped when a frame's observations are computed otherwise for the same settings (2: the
 /// inner points' depths from the CVT's last evaluation, without the cells' polyhedra), so that
 /// cached observations, and the tracks fitted to them, are computed again.
@@ -95,7 +100,7 @@ impl<'a> Keys<'a> {
     /// for a pattern input, its file's size and modification time).
     pub(crate) fn capture(&self, f: i64) -> u64 {
         let mut k = self.base;
-        k.str("capture").i64(f);
+        k.str("capture").i64(f).u64(u64::from(CAPTURE_REVISION));
         if let Some(p) = &self.pattern {
             let path = p.path(f);
             if let Ok(m) = std::fs::metadata(&path) {
