@@ -240,8 +240,9 @@ fn skew(a: &V3) -> Matrix3<f64> {
     Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
 }
 
-/// `[I, -A]ᵀ W [I, -B]` for skew matrices A, B of the lever arms.
-#[inline]
+/// `[I, -A]ᵀ W [I, -B]` for skew matrices A, B of the lever arms: one residual's block, the
+/// reference the summed forms (`PairSums`) are tested against.
+#[cfg(test)]
 fn jtwj(a: &Matrix3<f64>, w: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix6<f64> {
     let mut m = Matrix6::zeros();
     let wb = w * b;
@@ -815,14 +816,16 @@ impl<'t> Tracker<'t> {
             let mut sys = BlockSystem::new(self.pattern.clone());
             let centers: Vec<V3> = (0..k).map(|p| apply(&mean[p], &self.centers[p])).collect();
             for (e, tg) in self.edges.iter().zip(&targets) {
+                let mut sums = PairSums::new();
                 for ((_, ws), y) in sources.iter().zip(tg) {
                     let w = ws * e.sigma.weight * e.strength.max(1e-3);
                     for (x, yj) in e.sigma.points.iter().zip(y) {
                         let p = apply(&mean[e.a], x);
                         let q = apply(&mean[e.b], yj);
-                        add_pair(&mut sys, e, &p, &q, &centers, w);
+                        sums.add(&p, &q, &centers[e.a], &centers[e.b], w);
                     }
                 }
+                sums.apply(&mut sys, e);
             }
             damp(&mut sys, self.settings.damping.max(1e-6));
             let delta = sys.solve().map_err(|b| TrackError::Solver {
@@ -1053,24 +1056,27 @@ impl<'t> Tracker<'t> {
                     let c = s.rigidity_scale * h;
                     w /= 1.0 + r2 / 6.0 / (c * c);
                 }
+                let mut sums = PairSums::new();
                 for (x, y) in e.sigma.points.iter().zip(tg) {
                     let p = apply(&poses[e.a], x);
                     let q = apply(&poses[e.b], y);
-                    add_pair(&mut sys, e, &p, &q, &centers, w);
+                    sums.add(&p, &q, &centers[e.a], &centers[e.b], w);
                 }
+                sums.apply(&mut sys, e);
             }
             if lambda_t > 0.0 {
                 for p in 0..k {
                     let sp = &self.patch_sigma[p];
                     let w = lambda_t * sp.weight;
+                    let mut arms = PairSums::new();
                     for x in &sp.points {
                         let cur = apply(&poses[p], x);
                         let r = cur - apply(&prediction[p], x);
                         let a = cur - centers[p];
-                        let am = skew(&a);
-                        sys.diag[p] += jtwj(&am, &(Matrix3::identity() * w), &am);
+                        arms.add_arm(&a, w);
                         sys.rhs[p] -= jtr(&a, &(r * w));
                     }
+                    sys.diag[p] += arms.blocks()[0];
                 }
             }
             damp(&mut sys, s.damping);
@@ -1177,28 +1183,37 @@ impl<'t> Tracker<'t> {
         let blocks: Vec<(Matrix6<f64>, Vector6<f64>)> = (0..k)
             .into_par_iter()
             .map(|p| {
+                // Each association's weight is `c I + d n nᵀ` (d = 0 for inner points): the
+                // isotropic parts are summed as moments of the lever arms (see `PairSums`), the
+                // normal parts as rank-one blocks `d u uᵀ`, `u = [n; lever × n]`.
+                let mut iso = PairSums::new();
                 let mut hm = Matrix6::zeros();
                 let mut g = Vector6::zeros();
                 for &i in &order[start[p]..start[p + 1]] {
                     let a = &assoc[i as usize];
-                    let (x, y, wmat) = if a.surface {
-                        let n = data.normal[a.obs as usize];
-                        let wm = (Matrix3::identity() * inv_t
-                            + n * n.transpose() * (inv_n - inv_t))
-                            * (a.w * s.surface_weight);
-                        (posed.surf[a.point as usize], data.surf[a.obs as usize], wm)
+                    let (x, y) = if a.surface {
+                        (posed.surf[a.point as usize], data.surf[a.obs as usize])
                     } else {
-                        (
-                            posed.inner[a.point as usize],
-                            data.inner[a.obs as usize],
-                            Matrix3::identity() * (inv_i * a.w * s.inner_weight),
-                        )
+                        (posed.inner[a.point as usize], data.inner[a.obs as usize])
                     };
                     let lever = x - centers[p];
-                    let am = skew(&lever);
-                    hm += jtwj(&am, &wmat, &am);
-                    g += jtr(&lever, &(wmat * (x - y)));
+                    let r = x - y;
+                    let (c, wr) = if a.surface {
+                        let n = data.normal[a.obs as usize];
+                        let w = a.w * s.surface_weight;
+                        let (c, d) = (inv_t * w, (inv_n - inv_t) * w);
+                        let ln = lever.cross(&n);
+                        let u = Vector6::new(n.x, n.y, n.z, ln.x, ln.y, ln.z);
+                        hm += u * (u.transpose() * d);
+                        (c, r * c + n * (d * n.dot(&r)))
+                    } else {
+                        let c = inv_i * a.w * s.inner_weight;
+                        (c, r * c)
+                    };
+                    iso.add_arm(&lever, c);
+                    g += jtr(&lever, &wr);
                 }
+                hm += iso.blocks()[0];
                 (hm, g)
             })
             .collect();
@@ -1314,21 +1329,118 @@ fn surface_radius(sig: &Sigmas, kappa: f64, r_max: f64) -> f64 {
     (kappa * sig.normal).max(1.5 * sig.tangent).min(r_max)
 }
 
-/// Adds a rigidity residual `p - q` (`p` moved by patch `e.a`, `q` by patch `e.b`) with
-/// weight `w`.
-fn add_pair(sys: &mut BlockSystem, e: &Edge, p: &V3, q: &V3, centers: &[V3], w: f64) {
-    let r = p - q;
-    let la = p - centers[e.a];
-    let lb = q - centers[e.b];
-    let (am, bm) = (skew(&la), skew(&lb));
-    let wi = Matrix3::identity() * w;
-    sys.diag[e.a] += jtwj(&am, &wi, &am);
-    sys.diag[e.b] += jtwj(&bm, &wi, &bm);
-    // d r / d δ_b = -[I, -B].
-    sys.add_off(e.slot, &(-jtwj(&am, &wi, &bm)));
-    let wr = r * w;
-    sys.rhs[e.a] -= jtr(&la, &wr);
-    sys.rhs[e.b] += jtr(&lb, &wr);
+/// The rigidity residuals `p - q` of one edge (`p` moved by patch `e.a`, `q` by patch `e.b`,
+/// each with its weight), summed so that the edge's three blocks and two right-hand sides
+/// are formed once. With lever arms `a = p - c_a`, `b = q - c_b` and skew matrices `A`, `B`,
+/// one residual adds `w [I, -A]ᵀ[I, -A]` to patch a's block, the same with `B` to patch b's,
+/// `-w [I, -A]ᵀ[I, -B]` to theirs, and `∓ w [r; a × r]` to the right-hand sides; the blocks
+/// are linear in `w`, `w a`, `w a·b` and `w b aᵀ` (`A B = b aᵀ - (a·b) I`), which is what is
+/// summed.
+#[derive(Debug, Clone, Copy)]
+struct PairSums {
+    w: f64,
+    sa: V3,
+    sb: V3,
+    daa: f64,
+    dbb: f64,
+    dab: f64,
+    aa: Matrix3<f64>,
+    bb: Matrix3<f64>,
+    ba: Matrix3<f64>,
+    r: V3,
+    ar: V3,
+    br: V3,
+}
+
+impl PairSums {
+    fn new() -> PairSums {
+        PairSums {
+            w: 0.0,
+            sa: V3::zeros(),
+            sb: V3::zeros(),
+            daa: 0.0,
+            dbb: 0.0,
+            dab: 0.0,
+            aa: Matrix3::zeros(),
+            bb: Matrix3::zeros(),
+            ba: Matrix3::zeros(),
+            r: V3::zeros(),
+            ar: V3::zeros(),
+            br: V3::zeros(),
+        }
+    }
+
+    /// Adds an arm `a` of patch a alone with weight `w` (for a patch's own block: the first of
+    /// [`PairSums::blocks`]; the others and the right-hand sides are not kept up).
+    #[inline]
+    fn add_arm(&mut self, la: &V3, w: f64) {
+        let wa = la * w;
+        self.w += w;
+        self.sa += wa;
+        self.daa += wa.dot(la);
+        self.aa += wa * la.transpose();
+    }
+
+    /// Adds the residual `p - q` with weight `w`; `ca`, `cb` are the patches' centres.
+    #[inline]
+    fn add(&mut self, p: &V3, q: &V3, ca: &V3, cb: &V3, w: f64) {
+        let (la, lb) = (p - ca, q - cb);
+        let (wa, wb) = (la * w, lb * w);
+        self.w += w;
+        self.sa += wa;
+        self.sb += wb;
+        self.daa += wa.dot(&la);
+        self.dbb += wb.dot(&lb);
+        self.dab += wa.dot(&lb);
+        self.aa += wa * la.transpose();
+        self.bb += wb * lb.transpose();
+        self.ba += wb * la.transpose();
+        let wr = (p - q) * w;
+        self.r += wr;
+        self.ar += la.cross(&wr);
+        self.br += lb.cross(&wr);
+    }
+
+    /// The blocks of patch a, of patch b and of the pair (a, b), and what the right-hand
+    /// sides of a and b gain.
+    fn blocks(&self) -> [Matrix6<f64>; 3] {
+        // [[W I, -skew(t)], [skew(s), d I - m]].
+        let block = |s: &V3, t: &V3, d: f64, m: &Matrix3<f64>| {
+            let mut b = Matrix6::zeros();
+            b.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.w));
+            b.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(t)));
+            b.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(s));
+            b.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * d - m));
+            b
+        };
+        [
+            block(&self.sa, &self.sa, self.daa, &self.aa),
+            block(&self.sb, &self.sb, self.dbb, &self.bb),
+            -block(&self.sa, &self.sb, self.dab, &self.ba),
+        ]
+    }
+
+    fn rhs(&self) -> [Vector6<f64>; 2] {
+        let (r, ar, br) = (&self.r, &self.ar, &self.br);
+        [
+            -Vector6::new(r.x, r.y, r.z, ar.x, ar.y, ar.z),
+            Vector6::new(r.x, r.y, r.z, br.x, br.y, br.z),
+        ]
+    }
+
+    /// Adds the summed residuals to `sys` as the blocks of edge `e`.
+    fn apply(&self, sys: &mut BlockSystem, e: &Edge) {
+        if self.w == 0.0 {
+            return;
+        }
+        let [da, db, off] = self.blocks();
+        let [ra, rb] = self.rhs();
+        sys.diag[e.a] += da;
+        sys.diag[e.b] += db;
+        sys.add_off(e.slot, &off);
+        sys.rhs[e.a] += ra;
+        sys.rhs[e.b] += rb;
+    }
 }
 
 /// Levenberg-Marquardt damping plus a tiny absolute term so that every block is definite.
@@ -1446,4 +1558,68 @@ pub fn track<E: From<TrackError>>(
         progress(&report);
     }
     Ok(tracker.finish())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tessera_core::Rng;
+
+    #[test]
+    fn summed_rigidity_residuals_give_the_blocks_of_each_residual_added_one_by_one() {
+        let mut rng = Rng::new(9);
+        let mut v = || V3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        let (ca, cb) = (v(), v());
+        let mut sums = PairSums::new();
+        let (mut da, mut db, mut off) = (Matrix6::zeros(), Matrix6::zeros(), Matrix6::zeros());
+        let (mut ra, mut rb) = (Vector6::zeros(), Vector6::zeros());
+        for k in 0..66 {
+            let (p, q) = (v(), v());
+            let w = 0.1 + k as f64 * 0.05;
+            sums.add(&p, &q, &ca, &cb, w);
+            // Each residual's own terms, as Gauss-Newton writes them.
+            let (la, lb) = (p - ca, q - cb);
+            let (am, bm) = (skew(&la), skew(&lb));
+            let wi = Matrix3::identity() * w;
+            da += jtwj(&am, &wi, &am);
+            db += jtwj(&bm, &wi, &bm);
+            off -= jtwj(&am, &wi, &bm);
+            let wr = (p - q) * w;
+            ra -= jtr(&la, &wr);
+            rb += jtr(&lb, &wr);
+        }
+        let [sa, sb, so] = sums.blocks();
+        let [sra, srb] = sums.rhs();
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * (1.0 + y.abs());
+        for (got, want) in [(sa, da), (sb, db), (so, off)] {
+            assert!(got.iter().zip(want.iter()).all(|(x, y)| close(*x, *y)), "{got} {want}");
+        }
+        for (got, want) in [(sra, ra), (srb, rb)] {
+            assert!(got.iter().zip(want.iter()).all(|(x, y)| close(*x, *y)), "{got} {want}");
+        }
+    }
+
+    #[test]
+    fn a_patch_block_from_arm_moments_and_normal_terms_equals_the_gauss_newton_sum() {
+        let mut rng = Rng::new(11);
+        let mut v = || V3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        let mut iso = PairSums::new();
+        let (mut fast, mut slow) = (Matrix6::zeros(), Matrix6::zeros());
+        for k in 0..50 {
+            let lever = v();
+            let n = v().normalize();
+            let (c, d) = (0.3 + 0.01 * k as f64, if k % 3 == 0 { 0.0 } else { 2.5 });
+            iso.add_arm(&lever, c);
+            let ln = lever.cross(&n);
+            let u = Vector6::new(n.x, n.y, n.z, ln.x, ln.y, ln.z);
+            fast += u * (u.transpose() * d);
+            let w = Matrix3::identity() * c + n * n.transpose() * d;
+            let am = skew(&lever);
+            slow += jtwj(&am, &w, &am);
+        }
+        fast += iso.blocks()[0];
+        for (x, y) in fast.iter().zip(slow.iter()) {
+            assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{fast} {slow}");
+        }
+    }
 }
