@@ -187,11 +187,17 @@ const FLOOR_SEARCH: f32 = 0.1;
 /// How many times the horizontal area of what stands on it a floor's points must cover.
 const FLOOR_SPREAD: f64 = 3.0;
 
+/// How high above the search range the points that stand on a floor are taken, metres: the
+/// feet and lower legs, not the arms (spread out in a T pose, they span as much as a capture
+/// stage's floor).
+const FLOOR_STANDING: f32 = 0.4;
+
 /// Which points lie on a floor under the subject (`true`), and the floor's height: the
 /// densest thin horizontal layer within [`FLOOR_SEARCH`] of the lowest point, when its points
-/// spread over at least [`FLOOR_SPREAD`] times the horizontal area of everything above it (a
-/// floor reaches past the body; the soles of the feet do not). `None` when there is no such
-/// layer. The up axis is +Y (tessera's frame).
+/// spread over at least [`FLOOR_SPREAD`] times the horizontal area of what stands on it, the
+/// points from [`FLOOR_SEARCH`] to [`FLOOR_STANDING`] above it (a floor reaches past the feet
+/// and legs; the soles of the feet do not). `None` when there is no such layer. The up axis is
+/// +Y (tessera's frame).
 pub fn floor_points(positions: &[Vec3], tolerance: f32) -> Option<(Vec<bool>, f32)> {
     let n = positions.len();
     if n < 100 || tolerance.is_nan() || tolerance <= 0.0 {
@@ -234,7 +240,8 @@ pub fn floor_points(positions: &[Vec3], tolerance: f32) -> Option<(Vec<bool>, f3
         f64::from(size.x) * f64::from(size.z)
     };
     let floor_area = spread(&|i| on_floor[i]);
-    let above = spread(&|i| positions[i].y > height + FLOOR_SEARCH);
+    let standing = (height + FLOOR_SEARCH)..(height + FLOOR_STANDING);
+    let above = spread(&|i| standing.contains(&positions[i].y));
     (floor_area > FLOOR_SPREAD * above.max(1e-6)).then_some((on_floor, height))
 }
 

@@ -310,4 +310,24 @@ fn a_floor_under_the_subject_is_left_out_and_the_soles_are_not_a_floor() {
         let found = tessera_surface::clutter(&scan.positions, &Default::default());
         assert_eq!((found.floor, found.strays), (None, 0), "frame {frame}");
     }
+
+    // The dancer holds her arms out as wide as the multi-view studio's floor: the floor is
+    // still found under her (its points spread wider than her feet and legs, which is what
+    // stands on it), and her ideal scan, without a floor, has none.
+    let dancer = tessera_capture::ProceduralActor::new(
+        tessera_capture::Motion::Dance,
+        &tessera_capture::ActorSettings::default(),
+    )
+    .unwrap();
+    let mut studio = tessera_capture::CaptureSettings { points: 30_000, ..Default::default() };
+    studio.studio.kind = tessera_capture::StudioKind::Multiview;
+    for frame in [1, 2] {
+        let scan = tessera_capture::capture_frame(&dancer, frame, &studio).unwrap().cloud;
+        let found = tessera_surface::clutter(&scan.positions, &Default::default());
+        let (height, _) = found.floor.unwrap_or_else(|| panic!("frame {frame}: no floor found"));
+        assert!(height.abs() < 0.01, "frame {frame}: floor at {height}");
+        let ideal = tessera_capture::capture_frame(&dancer, frame, &settings).unwrap().cloud;
+        let found = tessera_surface::clutter(&ideal.positions, &Default::default());
+        assert_eq!(found.floor, None, "frame {frame}");
+    }
 }

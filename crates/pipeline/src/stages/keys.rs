@@ -34,9 +34,11 @@ pub(crate) const EXPORT_REVISION: u32 = 8;
 /// that cached frames are captured again.
 pub(crate) const CAPTURE_REVISION: u32 = 2;
 
-/// Bumped when a frame's observations are computed otherwise for the same settings (2: the
-/// inner points' depths from the CVT's last evaluation, without the cells' polyhedra), so that
-/// cached observations, and the tracks fitted to them, are computed again.
+/// Bumped when a frame's observations (or the template frame's tessellation) are computed
+/// otherwise for the same settings (2: the
+/// inner points' depths from the CVT's last evaluation, without the cells' polyhedra, and a
+/// floor found under subjects with outstretched arms), so that cached observations, and the
+/// tracks fitted to them, are computed again.
 pub(crate) const OBSERVE_REVISION: u32 = 2;
 
 /// The keys of a run.
@@ -143,7 +145,8 @@ impl<'a> Keys<'a> {
         k.u64(self.capture(template_frame))
             .str("template")
             .str(&format!("{:?}", self.scene.cvt_settings(template_frame, true)))
-            .str(&format!("{:?}", CloudShapeSettings::default()));
+            .str(&format!("{:?}", CloudShapeSettings::default()))
+            .u64(u64::from(OBSERVE_REVISION));
         k.finish()
     }
 
