@@ -324,3 +324,34 @@ fn a_multiview_studio_capture_tracks_through_its_floor_and_strays() {
         tessera(d, &["capture", "--studio", "sideways", "--frames", "1", "--out", "x/f.####.ply"]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
 }
+
+#[test]
+fn the_dancer_tracks_through_her_first_kick() {
+    // The built-in dancer (a skirt turning with the hips, twisting limbs) from the multi-view
+    // studio, through frame 12, where the first kick is highest.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = tessera(
+        d,
+        &[
+            "capture",
+            "--source",
+            "builtin:dancer",
+            "--studio",
+            "multiview",
+            "--frames",
+            "1-12",
+            "--points",
+            "30000",
+            "--out",
+            "dance/frame.####.ply",
+            "-q",
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let out = small_track(d, "dance/frame.####.ply", "dance/run.tracks", &["-q"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let mean = eval_mean(d, "dance/run.tracks", &[]);
+    eprintln!("dancer, frames 1-12: mean error {mean} of the diagonal");
+    assert!(mean > 0.0 && mean < 0.012, "mean error {mean} of the diagonal");
+}

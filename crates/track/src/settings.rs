@@ -243,7 +243,12 @@ pub struct TrackSettings {
     /// surface), fraction of `h`. Default 0.6.
     pub depth_tolerance: f64,
     /// Outlier class: an observation farther than this many deviations from every compatible
-    /// candidate counts mostly as an outlier. Default 3.
+    /// candidate counts mostly as an outlier. Default 4: with 3, a limb that moves faster
+    /// than its prediction (a kick, an arm twisting, a skirt turning with the hips) loses its
+    /// observations to the outlier class and lags; on 100 frames of `builtin:dancer` (5000
+    /// cells, 200 patches, multi-view studio) 4 took the mean error from 0.85% to 0.59% of the
+    /// diagonal and the worst frame's shape fit from 0.42% to 0.16%, and on the runner it
+    /// changed nothing but the tails (RMS 0.398% to 0.391%, drift ratio 1.53 to 1.42).
     pub outlier_sigmas: f64,
     /// Candidates are searched within `outlier_sigmas` deviations, but never beyond this,
     /// fraction of `h`. Default 4.
@@ -308,7 +313,7 @@ impl Default for TrackSettings {
             inner_sigma_min: 0.35,
             normal_angle: 1.05,
             depth_tolerance: 0.6,
-            outlier_sigmas: 3.0,
+            outlier_sigmas: 4.0,
             search_radius_max: 4.0,
             surface_weight: 1.0,
             inner_weight: 0.3,
