@@ -248,7 +248,8 @@ pub struct TrackSettings {
     /// observations to the outlier class and lags; on 100 frames of `builtin:dancer` (5000
     /// cells, 200 patches, multi-view studio) 4 took the mean error from 0.85% to 0.59% of the
     /// diagonal and the worst frame's shape fit from 0.42% to 0.16%, and on the runner it
-    /// changed nothing but the tails (RMS 0.398% to 0.391%, drift ratio 1.53 to 1.42).
+    /// made no difference beyond the run-to-run spread (100 frames: mean 0.30 to 0.31%, RMS
+    /// 0.39 to 0.40% with either value).
     pub outlier_sigmas: f64,
     /// Candidates are searched within `outlier_sigmas` deviations, but never beyond this,
     /// fraction of `h`. Default 4.
