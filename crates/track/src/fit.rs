@@ -1076,7 +1076,7 @@ impl<'t> Tracker<'t> {
                         arms.add_arm(&a, w);
                         sys.rhs[p] -= jtr(&a, &(r * w));
                     }
-                    sys.diag[p] += arms.blocks()[0];
+                    sys.diag[p] += arms.own_block();
                 }
             }
             damp(&mut sys, s.damping);
@@ -1213,7 +1213,7 @@ impl<'t> Tracker<'t> {
                     iso.add_arm(&lever, c);
                     g += jtr(&lever, &wr);
                 }
-                hm += iso.blocks()[0];
+                hm += iso.own_block();
                 (hm, g)
             })
             .collect();
@@ -1371,7 +1371,7 @@ impl PairSums {
     }
 
     /// Adds an arm `a` of patch a alone with weight `w` (for a patch's own block: the first of
-    /// [`PairSums::blocks`]; the others and the right-hand sides are not kept up).
+    /// [`PairSums::own_block`]; the other blocks and the right-hand sides are not kept up).
     #[inline]
     fn add_arm(&mut self, la: &V3, w: f64) {
         let wa = la * w;
@@ -1401,22 +1401,27 @@ impl PairSums {
         self.br += lb.cross(&wr);
     }
 
-    /// The blocks of patch a, of patch b and of the pair (a, b), and what the right-hand
-    /// sides of a and b gain.
+    /// `[[W I, -skew(t)], [skew(s), d I - m]]`, the form of every block of the sums.
+    fn block(&self, s: &V3, t: &V3, d: f64, m: &Matrix3<f64>) -> Matrix6<f64> {
+        let mut b = Matrix6::zeros();
+        b.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.w));
+        b.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(t)));
+        b.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(s));
+        b.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * d - m));
+        b
+    }
+
+    /// Patch a's own block (all that [`PairSums::add_arm`] keeps up).
+    fn own_block(&self) -> Matrix6<f64> {
+        self.block(&self.sa, &self.sa, self.daa, &self.aa)
+    }
+
+    /// The blocks of patch a, of patch b and of the pair (a, b).
     fn blocks(&self) -> [Matrix6<f64>; 3] {
-        // [[W I, -skew(t)], [skew(s), d I - m]].
-        let block = |s: &V3, t: &V3, d: f64, m: &Matrix3<f64>| {
-            let mut b = Matrix6::zeros();
-            b.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.w));
-            b.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(t)));
-            b.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(s));
-            b.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * d - m));
-            b
-        };
         [
-            block(&self.sa, &self.sa, self.daa, &self.aa),
-            block(&self.sb, &self.sb, self.dbb, &self.bb),
-            -block(&self.sa, &self.sb, self.dab, &self.ba),
+            self.own_block(),
+            self.block(&self.sb, &self.sb, self.dbb, &self.bb),
+            -self.block(&self.sa, &self.sb, self.dab, &self.ba),
         ]
     }
 
@@ -1617,7 +1622,7 @@ mod tests {
             let am = skew(&lever);
             slow += jtwj(&am, &w, &am);
         }
-        fast += iso.blocks()[0];
+        fast += iso.own_block();
         for (x, y) in fast.iter().zip(slow.iter()) {
             assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{fast} {slow}");
         }
