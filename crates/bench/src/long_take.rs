@@ -5,8 +5,8 @@
 //!
 //! The figures: each stage's seconds; its time per frame over the first and the last tenth
 //! of its frames (the median over ten blocks of each tenth) (capture and CVT, and tracking, from the pipeline's per-frame progress
-//! events; the simulation per recorded frame from its step events; the export of the
-//! per-frame meshes from their files' modification times); the process's resident memory at
+//! events; the simulation per recorded frame from its step events; the export from the
+//! progress events of its per-frame meshes); the process's resident memory at
 //! each stage's start and end, and its peak (`VmHWM`); the size of each output.
 //!
 //! The scene is [`long_take_scene`]: the demo's capture, CVT and tracking settings at fewer
@@ -202,6 +202,9 @@ pub fn resident_mib() -> Option<(f64, f64)> {
     Some((field("VmRSS:")?, field("VmHWM:")?))
 }
 
+/// How the export's progress events of the per-frame meshes begin.
+const MESH_EVENTS: &str = "meshes: ";
+
 /// Runs the long take in `work` (its `cache` and `out` emptied first); `progress` sees every
 /// event.
 ///
@@ -233,8 +236,10 @@ pub fn run(
     let mut rss: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
     let report = {
         let mut watch = |p: &Progress| {
-            // A stage's final report (after storing its result) is not an item's work.
-            let item = p.finished.is_none();
+            // A stage's final report (after storing its result) is not an item's work; of the
+            // export's, the per-frame meshes' frames (the other outputs are single files).
+            let item = p.finished.is_none()
+                && (p.stage != Stage::Export || p.message.starts_with(MESH_EVENTS));
             if let Some(k) = stages.iter().position(|&s| s == p.stage && item) {
                 let cpu = crate::clock::process_cpu_seconds();
                 events[k].push((start.elapsed().as_secs_f64(), cpu, p.done));
@@ -252,13 +257,12 @@ pub fn run(
         let seconds = report.stage(stage).map_or(0.0, |r| r.seconds);
         let wall: Vec<(f64, u64)> = events[k].iter().map(|e| (e.0, e.2)).collect();
         let cpu: Option<Vec<(f64, u64)>> = events[k].iter().map(|e| Some((e.1?, e.2))).collect();
-        let (pace, cpu_pace) = match stage {
-            Stage::Export => (Pace::of(&modified_seconds(&out.join("meshes"))), None),
-            _ => (
-                pace_of_events(&wall, stage, &report),
-                cpu.map(|c| pace_of_events(&c, stage, &report)),
-            ),
-        };
+        let mut pace = pace_of_events(&wall, stage, &report);
+        if stage == Stage::Export {
+            // Its counts begin after the single-file outputs: the items are the mesh files.
+            pace.items = report.recorded_frames as u64;
+        }
+        let cpu_pace = cpu.map(|c| pace_of_events(&c, stage, &report));
         let rss_k = &rss[k];
         figures.push(StageFigures {
             name: match stage {
@@ -303,19 +307,6 @@ fn pace_of_events(events: &[(f64, u64)], stage: Stage, report: &RunReport) -> Pa
     };
     let counts: Vec<(f64, f64)> = done.iter().map(|&(t, d)| (t, d as f64 / unit)).collect();
     Pace::of_counts(&counts)
-}
-
-/// The modification times of the files in `dir`, seconds, sorted (empty when none).
-fn modified_seconds(dir: &Path) -> Vec<f64> {
-    let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
-    let mut times: Vec<f64> = rd
-        .flatten()
-        .filter_map(|e| e.metadata().ok()?.modified().ok())
-        .filter_map(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-        .map(|d| d.as_secs_f64())
-        .collect();
-    times.sort_by(f64::total_cmp);
-    times
 }
 
 /// Files and bytes per output (the file at the top of `out`, or the folder under it).

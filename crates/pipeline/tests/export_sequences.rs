@@ -252,3 +252,33 @@ fn a_split_range_gives_the_same_files_as_one_run() {
         );
     }
 }
+
+/// Every exporter's summary gives each file's size and checksum as they are on disk (the
+/// export manifest records them without reading the files back).
+#[test]
+fn summaries_hold_the_size_and_checksum_of_every_file_written() {
+    let tess = cubes();
+    let rec = recording(&tess);
+    let input = ExportInput::new(&tess, &rec);
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let summaries = [
+        export::export_mesh_sequence(&input, &Default::default(), &d.join("meshes"), None),
+        export::export_points(&input, &Default::default(), &d.join("points"), None),
+        export::export_gltf(&input, &Default::default(), &d.join("a.glb"), None),
+        export::export_usd(&input, &Default::default(), &d.join("a.usda"), None),
+        export::export_vat(&input, &Default::default(), &d.join("vat"), None),
+    ];
+    for s in summaries {
+        let s = s.unwrap();
+        assert!(!s.files.is_empty());
+        assert_eq!(s.checksums.len(), s.files.len());
+        let mut bytes = 0;
+        for (path, &sum) in s.files.iter().zip(&s.checksums) {
+            let content = std::fs::read(path).unwrap();
+            assert_eq!(tessera_pipeline::hash::fnv1a64(&content), sum, "{}", path.display());
+            bytes += content.len() as u64;
+        }
+        assert_eq!(s.bytes, bytes, "{:?}", s.files.first());
+    }
+}

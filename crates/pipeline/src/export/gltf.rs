@@ -107,12 +107,13 @@ pub fn export_gltf(
     progress: Progress<'_>,
 ) -> Result<ExportSummary, ExportError> {
     let mut summary = ExportSummary::default();
-    let bytes = common::write_file_atomic(path, |out| {
+    let written = common::write_file_atomic(path, |out| {
         summary = write_gltf_to(input, settings, out, path, progress)?;
         Ok(())
     })?;
-    summary.bytes = bytes;
-    summary.files.push(path.to_path_buf());
+    // The file's bytes, counted once by `add_file`.
+    summary.bytes = 0;
+    summary.add_file(path, written);
     Ok(summary)
 }
 
@@ -403,13 +404,12 @@ fn finish_file(
     push_scene(&mut glb, c, nodes)?;
     let bytes = glb.finish(out, path)?;
     Ok(ExportSummary {
-        files: Vec::new(),
-        skipped: Vec::new(),
         bytes,
         frames: c.frames.len(),
         bodies: c.bodies,
         vertices: cells.vertices,
         faces: cells.triangles,
+        ..Default::default()
     })
 }
 

@@ -112,6 +112,9 @@ impl FrameRange {
 pub struct ExportSummary {
     /// Files written, in the order written.
     pub files: Vec<PathBuf>,
+    /// The FNV-1a (64 bits) checksum of each file of `files`, in the same order: what the
+    /// pipeline's export manifest records.
+    pub checksums: Vec<u64>,
     /// Files left alone because they existed and `skip_existing` was set.
     pub skipped: Vec<PathBuf>,
     /// Bytes written, summed over the files (or to the writer).

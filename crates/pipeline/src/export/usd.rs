@@ -90,12 +90,13 @@ pub fn export_usd(
     progress: Progress<'_>,
 ) -> Result<ExportSummary, ExportError> {
     let mut summary = ExportSummary::default();
-    let bytes = common::write_file_atomic(path, |out| {
+    let written = common::write_file_atomic(path, |out| {
         summary = write_usd_to(input, settings, out, path, progress)?;
         Ok(())
     })?;
-    summary.bytes = bytes;
-    summary.files.push(path.to_path_buf());
+    // The file's bytes, counted once by `add_file`.
+    summary.bytes = 0;
+    summary.add_file(path, written);
     Ok(summary)
 }
 
@@ -165,13 +166,12 @@ fn write_usd_to(
     }
     put(out, "}\n")?;
     Ok(ExportSummary {
-        files: Vec::new(),
-        skipped: Vec::new(),
         bytes,
         frames: c.frames.len(),
         bodies: c.bodies,
         vertices,
         faces,
+        ..Default::default()
     })
 }
 

@@ -440,8 +440,7 @@ pub fn export_vat(
     let mut summary = ExportSummary { frames: nf, bodies: c.bodies, ..Default::default() };
     let mut step = nf;
     for (path, data) in [(&paths.pos, &pos), (&paths.rot, &rot)] {
-        summary.bytes += write_exr(path, layout, data, settings)?;
-        summary.files.push(path.clone());
+        summary.add_file(path, write_exr(path, layout, data, settings)?);
         step += 1;
         if let Some(p) = progress.as_mut() {
             p(step, total_steps);
@@ -451,20 +450,19 @@ pub fn export_vat(
     let mesh = rest_mesh(&c, layout);
     summary.vertices = mesh.0.positions.len();
     summary.faces = mesh.0.indices.len() / 3;
-    summary.bytes += write_rest_mesh(&mesh, name, &paths.mesh)?;
-    summary.files.push(paths.mesh.clone());
+    summary.add_file(&paths.mesh, write_rest_mesh(&mesh, name, &paths.mesh)?);
     step += 1;
     if let Some(p) = progress.as_mut() {
         p(step, total_steps);
     }
 
     let json = data_json(&c, settings, layout, bounds, pivots, &paths);
-    summary.bytes += common::write_file_atomic(&paths.json, |out| {
+    let written = common::write_file_atomic(&paths.json, |out| {
         serde_json::to_writer_pretty(&mut *out, &json)
             .map_err(|source| ExportError::Json { what: "VAT data", source })?;
         out.write_all(b"\n").map_err(common::io_at(&paths.json))
     })?;
-    summary.files.push(paths.json);
+    summary.add_file(&paths.json, written);
     if let Some(p) = progress.as_mut() {
         p(total_steps, total_steps);
     }
@@ -569,8 +567,12 @@ fn textures(
     (pos, rot)
 }
 
-/// Writes the mesh as a GLB at `path`; returns its size.
-fn write_rest_mesh(mesh: &RestMesh, name: &str, path: &Path) -> Result<u64, ExportError> {
+/// Writes the mesh as a GLB at `path`.
+fn write_rest_mesh(
+    mesh: &RestMesh,
+    name: &str,
+    path: &Path,
+) -> Result<common::Written, ExportError> {
     common::write_file_atomic(path, |out| {
         let mut glb = GlbBuilder::new();
         let sets: Vec<&[[f32; 2]]> = vec![&mesh.0.uvs, &mesh.1, &mesh.2, &mesh.3];
@@ -664,14 +666,13 @@ fn data_json(
     ])
 }
 
-/// Writes one RGBA texture (through a temporary file renamed into place); returns its size.
+/// Writes one RGBA texture (encoded in memory, then through [`common::write_file_atomic`]).
 fn write_exr(
     path: &Path,
     layout: Layout,
     data: &[f32],
     s: &VatSettings,
-) -> Result<u64, ExportError> {
-    let tmp = common::partial_path(path);
+) -> Result<common::Written, ExportError> {
     let encoding = Encoding {
         compression: if s.compress { Compression::ZIP16 } else { Compression::Uncompressed },
         blocks: exr::prelude::Blocks::ScanLines,
@@ -682,11 +683,12 @@ fn write_exr(
         let at = (y * w + x) * 4;
         (data[at], data[at + 1], data[at + 2], data[at + 3])
     };
+    let mut encoded = std::io::Cursor::new(Vec::new());
     let result = match s.precision {
         VatPrecision::F32 => {
             Image::from_encoded_channels((w, layout.height), encoding, SpecificChannels::rgba(px))
                 .write()
-                .to_file(&tmp)
+                .to_buffered(&mut encoded)
         }
         VatPrecision::F16 => {
             let half = |v: Vec2<usize>| {
@@ -695,15 +697,12 @@ fn write_exr(
             };
             Image::from_encoded_channels((w, layout.height), encoding, SpecificChannels::rgba(half))
                 .write()
-                .to_file(&tmp)
+                .to_buffered(&mut encoded)
         }
     };
-    if let Err(source) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(ExportError::Exr { path: path.to_path_buf(), source });
-    }
-    std::fs::rename(&tmp, path).map_err(|e| ExportError::io(path, e))?;
-    std::fs::metadata(path).map(|m| m.len()).map_err(|e| ExportError::io(path, e))
+    result.map_err(|source| ExportError::Exr { path: path.to_path_buf(), source })?;
+    let bytes = encoded.into_inner();
+    common::write_file_atomic(path, |out| out.write_all(&bytes).map_err(common::io_at(path)))
 }
 
 /// The mesh and its texture coordinate sets 1 (texel), 2 and 3 (pivot).

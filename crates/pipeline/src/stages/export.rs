@@ -46,8 +46,9 @@ pub(crate) fn run(
         },
         |files| (files.len(), format!("{} files in {} unchanged", files.len(), out_dir.display())),
         |run| {
-            let files = export_all(run, template, record, recording, morph)?;
-            let manifest = manifest_of(&files)?;
+            let written = export_all(run, template, record, recording, morph)?;
+            let manifest = manifest_of(&written)?;
+            let files: Vec<PathBuf> = written.into_iter().map(|(path, _)| path).collect();
             Ok(Computed {
                 payload: manifest.into_bytes(),
                 computed: files.len(),
@@ -73,6 +74,11 @@ enum Job {
 }
 
 impl Job {
+    /// Whether the output is a file per frame.
+    fn per_frame(self) -> bool {
+        matches!(self, Job::Meshes | Job::Points)
+    }
+
     fn name(self) -> &'static str {
         match self {
             Job::Gltf => "gltf",
@@ -112,31 +118,48 @@ fn output_range(run: &Run<'_, '_>) -> FrameRange {
     }
 }
 
-/// Writes every output the scene asks for; returns the files.
+/// A file of the export and, when this run wrote it through an exporter, its checksum.
+type Output = (PathBuf, Option<u64>);
+
+/// Writes every output the scene asks for; returns the files. Progress counts items: one
+/// for each single-file output, one for each frame of a per-frame output.
 fn export_all(
     run: &mut Run<'_, '_>,
     tess: &Tessellation,
     tracks: &TrackRecord,
     rec: &SimRecording,
     morph: Option<MorphShapes<'_>>,
-) -> Result<Vec<PathBuf>, PipelineError> {
+) -> Result<Vec<Output>, PipelineError> {
     let out = run.shot.out_dir.clone();
     let range = output_range(run);
     let whole_files = range == FrameRange::ALL;
     let input = ExportInput { morph, ..ExportInput::new(tess, rec) };
     std::fs::create_dir_all(&out).map_err(|e| PipelineError::io(&out, e))?;
-    let jobs = Job::of(&run.scene.outputs, whole_files);
-    let total = jobs.len() as u64;
+    let (scene, skip_existing) = (run.scene, run.options.skip_existing);
+    let jobs = Job::of(&scene.outputs, whole_files);
+    let frames = rec.stamps.iter().filter(|s| range.contains(s.number)).count() as u64;
+    let items = |job: Job| if job.per_frame() { frames.max(1) } else { 1 };
+    let total: u64 = jobs.iter().map(|&j| items(j)).sum();
     let mut files = Vec::new();
-    for (i, &job) in jobs.iter().enumerate() {
-        let summary =
-            write_job(job, &input, &run.scene.outputs, &out, range, run.options.skip_existing)?;
-        files.extend(summary.files);
-        files.extend(summary.skipped);
-        run.step(Stage::Export, i as u64 + 1, total, format!("{} written", job.name()))?;
+    let mut done = 0;
+    for &job in &jobs {
+        let mut stop = false;
+        let mut report = |k: usize, _: usize| {
+            let message = format!("{}: frame {k} of {frames}", job.name());
+            stop |= run.emit(Stage::Export, done + k as u64, total, message).is_break();
+        };
+        let progress: export::Progress<'_> = if job.per_frame() { Some(&mut report) } else { None };
+        let summary = write_job(job, &input, &scene.outputs, &out, range, skip_existing, progress)?;
+        files.extend(summary.files.into_iter().zip(summary.checksums.into_iter().map(Some)));
+        files.extend(summary.skipped.into_iter().map(|path| (path, None)));
+        done += items(job);
+        if stop {
+            return Err(super::cancelled(Stage::Export, done, total));
+        }
+        run.step(Stage::Export, done, total, format!("{} written", job.name()))?;
     }
     if whole_files {
-        files.extend(write_kinematics(tess, tracks, &out, run.scene)?);
+        files.extend(write_kinematics(tess, tracks, &out, run.scene)?.map(|path| (path, None)));
     }
     Ok(files)
 }
@@ -149,6 +172,7 @@ fn write_job(
     out: &Path,
     range: FrameRange,
     skip_existing: bool,
+    progress: export::Progress<'_>,
 ) -> Result<ExportSummary, PipelineError> {
     let name = &o.name;
     Ok(match job {
@@ -190,7 +214,7 @@ fn write_job(
                 ..Default::default()
             },
             &out.join("meshes"),
-            None,
+            progress,
         )?,
         Job::Points => export::export_points(
             input,
@@ -200,7 +224,7 @@ fn write_job(
                 skip_existing,
             },
             &out.join("points"),
-            None,
+            progress,
         )?,
     })
 }
@@ -246,12 +270,20 @@ fn shot_info(tracking_info: &str, scene: &Scene, template_name: &str) -> String 
     serde_json::Value::Object(info).to_string()
 }
 
-/// The export manifest: one line per file, `SIZE CHECKSUM PATH`.
-fn manifest_of(files: &[PathBuf]) -> Result<String, PipelineError> {
+/// The export manifest: one line per file, `SIZE CHECKSUM PATH`. A file whose checksum the
+/// exporter computed while writing it is not read again (the exporters drop what they wrote
+/// from the page cache, so reading it back would read the disk).
+fn manifest_of(files: &[Output]) -> Result<String, PipelineError> {
     let mut text = String::new();
-    for f in files {
-        let bytes = std::fs::read(f).map_err(|e| PipelineError::io(f, e))?;
-        text.push_str(&format!("{} {:016x} {}\n", bytes.len(), fnv1a64(&bytes), f.display()));
+    for (f, checksum) in files {
+        let (size, sum) = match checksum {
+            Some(sum) => (std::fs::metadata(f).map_err(|e| PipelineError::io(f, e))?.len(), *sum),
+            None => {
+                let bytes = std::fs::read(f).map_err(|e| PipelineError::io(f, e))?;
+                (bytes.len() as u64, fnv1a64(&bytes))
+            }
+        };
+        text.push_str(&format!("{size} {sum:016x} {}\n", f.display()));
     }
     Ok(text)
 }
