@@ -63,6 +63,8 @@ pub struct TrackingMetrics {
     pub rms: f64,
     /// 95th percentile of the error, metres.
     pub p95: f64,
+    /// 99th percentile of the error, metres.
+    pub p99: f64,
     /// Largest error, metres.
     pub max: f64,
     /// Frame numbers of the per-frame curves (all frames, the reference included).
@@ -329,6 +331,7 @@ pub fn evaluate(
         mean,
         rms,
         p95: percentile(&all, 0.95),
+        p99: percentile(&all, 0.99),
         max: all.last().copied().unwrap_or(0.0),
         frame_numbers: tracks.stamps.iter().map(|s| s.number).collect(),
         frame_mean,

@@ -471,7 +471,9 @@ fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
         m.diagonal
     );
     crate::outln!("  {:<10} {:>10} {:>12}", "error", "mm", "% diagonal");
-    for (name, x) in [("mean", m.mean), ("rms", m.rms), ("p95", m.p95), ("max", m.max)] {
+    let figures =
+        [("mean", m.mean), ("rms", m.rms), ("p95", m.p95), ("p99", m.p99), ("max", m.max)];
+    for (name, x) in figures {
         crate::outln!("  {name:<10} {:>10.2} {:>12.3}", x * 1e3, pct(x));
     }
     crate::outln!(
@@ -522,9 +524,10 @@ fn metrics_json(m: &TrackingMetrics) -> Value {
         "points": m.points,
         "frames": m.frames,
         "diagonal": m.diagonal,
-        "mean": m.mean, "rms": m.rms, "p95": m.p95, "max": m.max,
+        "mean": m.mean, "rms": m.rms, "p95": m.p95, "p99": m.p99, "max": m.max,
         "mean_fraction": m.fraction(m.mean), "rms_fraction": m.fraction(m.rms),
-        "p95_fraction": m.fraction(m.p95), "max_fraction": m.fraction(m.max),
+        "p95_fraction": m.fraction(m.p95), "p99_fraction": m.fraction(m.p99),
+        "max_fraction": m.fraction(m.max),
         "early_mean": m.early_mean, "late_mean": m.late_mean, "drift_ratio": m.drift_ratio,
         "stretch_mean": m.stretch_mean, "stretch_p95": m.stretch_p95, "stretch_max": m.stretch_max,
         "cell_size": m.cell_size,
@@ -533,6 +536,8 @@ fn metrics_json(m: &TrackingMetrics) -> Value {
         "shape_fit_max_fraction": m.fraction(m.shape_fit_max),
         "frame_numbers": m.frame_numbers,
         "frame_mean": m.frame_mean,
+        "frame_rms": m.frame_rms,
+        "frame_max": m.frame_max,
         "frame_shape_fit": m.frame_shape_fit,
     })
 }
