@@ -236,13 +236,30 @@ fn coarsest_and_a_fine_resolution_still_give_one_closed_piece() {
     }
 }
 
+/// The actor of `motion`, named `name`, its rest surface one closed piece.
+fn closed_actor(motion: Motion, name: &str) -> ProceduralActor {
+    let actor = ProceduralActor::new(motion, &ActorSettings::default()).unwrap();
+    assert_eq!(actor.name(), name);
+    let topo = actor.rest_mesh().topology();
+    assert!(topo.is_watertight() && topo.components == 1, "{topo:?}");
+    actor
+}
+
+/// Volume within 5% over the cycle, and the lowest point on or just above the ground.
+fn keeps_its_volume_on_the_ground(actor: &ProceduralActor) {
+    let (min, max, mean) = volume_variation(actor, 42);
+    assert!((max - min) / mean < 0.05, "volume {min} .. {max}");
+    let cycle = actor.settings().cycle;
+    for i in 0..24 {
+        let m = actor.mesh(cycle * i as f32 / 24.0).unwrap();
+        assert!(m.aabb().min.y > -1e-4 && m.aabb().min.y < 0.02, "{:?}", m.aabb());
+    }
+}
+
 #[test]
 fn the_dancer_wears_a_skirt_that_turns_with_the_hips_and_twists_its_limbs() {
-    let actor = ProceduralActor::new(Motion::Dance, &ActorSettings::default()).unwrap();
-    assert_eq!(actor.name(), "builtin:dancer");
+    let actor = closed_actor(Motion::Dance, "builtin:dancer");
     let mesh = actor.rest_mesh();
-    let topo = mesh.topology();
-    assert!(topo.is_watertight() && topo.components == 1, "{topo:?}");
     // The skirt: at hip-to-knee height the body is about 50 cm across, where the runner's two
     // thighs span about 36 cm.
     let width_at = |m: &tessera_core::TriMesh, y: f32| {
@@ -258,13 +275,8 @@ fn the_dancer_wears_a_skirt_that_turns_with_the_hips_and_twists_its_limbs() {
         "{dancer_width} {runner_width}"
     );
     // Volume stays within 5% over the cycle and the feet stay on or above the ground.
-    let (min, max, mean) = volume_variation(&actor, 42);
-    assert!((max - min) / mean < 0.05, "volume {min} .. {max}");
+    keeps_its_volume_on_the_ground(&actor);
     let cycle = actor.settings().cycle;
-    for i in 0..24 {
-        let m = actor.mesh(cycle * i as f32 / 24.0).unwrap();
-        assert!(m.aabb().min.y > -1e-4 && m.aabb().min.y < 0.02, "{:?}", m.aabb());
-    }
     // Turning: a point on the skirt's front at rest is carried about the vertical axis by the
     // hips' 35 degrees at a quarter cycle, while the skirt's outline barely changes.
     let front = mesh
@@ -290,4 +302,39 @@ fn the_dancer_wears_a_skirt_that_turns_with_the_hips_and_twists_its_limbs() {
     };
     let twist = relative(&poses0).angle_between(relative(&poses1)).to_degrees();
     assert!(twist > 60.0, "forearm twist {twist} degrees");
+}
+
+#[test]
+fn the_trotter_is_an_animal_on_four_thin_legs_that_swing_in_diagonal_pairs() {
+    let actor = closed_actor(Motion::Trot, "builtin:trotter");
+    let mesh = actor.rest_mesh();
+    let b = mesh.aabb();
+    assert!(b.min.y.abs() < 0.005 && (1.4..1.6).contains(&b.max.y), "{b:?}");
+    assert!(b.max.z - b.min.z > 1.6, "{b:?}");
+    // The legs are thin: halfway down, a horizontal slice of a leg is under 7 cm across.
+    let slice: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .copied()
+        .filter(|p| (p.y - 0.3).abs() < 0.01 && p.x > 0.0 && p.z > 0.0)
+        .collect();
+    let (lo, hi) = slice
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    assert!(hi.x - lo.x < 0.07 && hi.z - lo.z < 0.07, "{lo} {hi}");
+    // Volume within 5% over the cycle, hooves on the ground.
+    keeps_its_volume_on_the_ground(&actor);
+    let cycle = actor.settings().cycle;
+    // Diagonal pairs: the left fore and right hind hooves move forward together, and against
+    // the other pair; a hoof in the air is lifted more than 5 cm.
+    let hoof = |poses: &[tessera_core::RigidPose; BONE_COUNT], bone: usize| {
+        poses[bone].transform_point(actor.body().bones[bone].pivot)
+    };
+    let (p0, p1) = (actor.bone_poses(0.0), actor.bone_poses(0.5 * cycle));
+    let forward = |bone| hoof(&p1, bone).z - hoof(&p0, bone).z;
+    assert!(forward(body::L_HAND) > 0.2 && forward(body::R_FOOT) > 0.2);
+    assert!(forward(body::R_HAND) < -0.2 && forward(body::L_FOOT) < -0.2);
+    let swing = actor.bone_poses(0.25 * cycle);
+    let lifted = hoof(&swing, body::L_HAND).y - hoof(&p0, body::L_HAND).y;
+    assert!(lifted > 0.05, "the swinging hoof rose {lifted} m");
 }

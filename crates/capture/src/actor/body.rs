@@ -208,6 +208,76 @@ pub fn skirt() -> Primitive {
     ellipsoid(PELVIS, Vec3::new(0.0, 0.74, 0.0), Vec3::new(0.25, 0.25, 0.22))
 }
 
+/// The bones of the four-legged animal ([`quadruped_primitives`]), on the same indices as the
+/// figure's: the pelvis is the hindquarters (the root), the spine the back, the chest the
+/// withers, the arms the forelegs (upper leg, lower leg, hoof) and the legs the hind legs. It
+/// faces +Z and stands on the ground with its legs straight down.
+pub fn quadruped_bones() -> [Bone; BONE_COUNT] {
+    let b = |name, parent, pivot| Bone { name, parent, pivot };
+    let fore = |side: f32, y: f32| Vec3::new(side * Q_LEG_X, y, Q_FORE_Z);
+    let hind = |side: f32, y: f32| Vec3::new(side * Q_LEG_X, y, Q_HIND_Z);
+    [
+        b("hindquarters", None, Vec3::new(0.0, 0.95, -0.30)),
+        b("back", Some(PELVIS), Vec3::new(0.0, 0.96, -0.12)),
+        b("withers", Some(SPINE), Vec3::new(0.0, 0.97, 0.15)),
+        b("neck", Some(CHEST), Vec3::new(0.0, 1.05, 0.45)),
+        b("head", Some(NECK), Vec3::new(0.0, 1.36, 0.68)),
+        b("foreleg.L", Some(CHEST), fore(1.0, Q_HIP_Y)),
+        b("forearm.L", Some(L_UPPER_ARM), fore(1.0, Q_KNEE_Y)),
+        b("forehoof.L", Some(L_FOREARM), fore(1.0, Q_FETLOCK_Y)),
+        b("foreleg.R", Some(CHEST), fore(-1.0, Q_HIP_Y)),
+        b("forearm.R", Some(R_UPPER_ARM), fore(-1.0, Q_KNEE_Y)),
+        b("forehoof.R", Some(R_FOREARM), fore(-1.0, Q_FETLOCK_Y)),
+        b("thigh.L", Some(PELVIS), hind(1.0, Q_HIP_Y)),
+        b("shank.L", Some(L_THIGH), hind(1.0, Q_KNEE_Y)),
+        b("hindhoof.L", Some(L_SHIN), hind(1.0, Q_FETLOCK_Y)),
+        b("thigh.R", Some(PELVIS), hind(-1.0, Q_HIP_Y)),
+        b("shank.R", Some(R_THIGH), hind(-1.0, Q_KNEE_Y)),
+        b("hindhoof.R", Some(R_SHIN), hind(-1.0, Q_FETLOCK_Y)),
+    ]
+}
+
+/// Half the distance between the animal's left and right legs.
+const Q_LEG_X: f32 = 0.11;
+/// Where the forelegs and the hind legs stand along the body.
+const Q_FORE_Z: f32 = 0.40;
+const Q_HIND_Z: f32 = -0.40;
+/// Heights of the legs' joints: where a leg leaves the body, the knee (or hock) and the
+/// fetlock above the hoof.
+const Q_HIP_Y: f32 = 0.85;
+const Q_KNEE_Y: f32 = 0.47;
+const Q_FETLOCK_Y: f32 = 0.07;
+
+/// The primitives of the four-legged animal in its rest pose (1.5 m to the top of its head and
+/// 1.7 m from nose to tail at the default 1.8 m "height", which scales it as it scales the
+/// figure). Its legs are thin: 5 to 9 cm across, about two cells of a 5000-cell tessellation
+/// of its volume, and its tail 4 to 6 cm.
+pub fn quadruped_primitives() -> Vec<Primitive> {
+    let mut p = vec![
+        ellipsoid(PELVIS, Vec3::new(0.0, 0.95, -0.32), Vec3::new(0.17, 0.19, 0.26)),
+        ellipsoid(SPINE, Vec3::new(0.0, 0.97, 0.0), Vec3::new(0.16, 0.18, 0.25)),
+        ellipsoid(CHEST, Vec3::new(0.0, 0.98, 0.32), Vec3::new(0.17, 0.21, 0.25)),
+        capsule(NECK, Vec3::new(0.0, 1.05, 0.48), Vec3::new(0.0, 1.35, 0.68), 0.075, 0.055),
+        ellipsoid(HEAD, Vec3::new(0.0, 1.40, 0.80), Vec3::new(0.07, 0.08, 0.15)),
+        // The tail hangs from the hindquarters, rigid.
+        capsule(PELVIS, Vec3::new(0.0, 1.0, -0.52), Vec3::new(0.0, 0.70, -0.78), 0.03, 0.02),
+    ];
+    for (side, legs) in [
+        (1.0, [(L_UPPER_ARM, L_FOREARM, L_HAND, Q_FORE_Z), (L_THIGH, L_SHIN, L_FOOT, Q_HIND_Z)]),
+        (-1.0, [(R_UPPER_ARM, R_FOREARM, R_HAND, Q_FORE_Z), (R_THIGH, R_SHIN, R_FOOT, Q_HIND_Z)]),
+    ] {
+        for (upper, lower, hoof, z) in legs {
+            let at = |y: f32| Vec3::new(side * Q_LEG_X, y, z);
+            p.push(capsule(upper, at(Q_HIP_Y), at(Q_KNEE_Y), 0.045, 0.032));
+            p.push(capsule(lower, at(Q_KNEE_Y), at(Q_FETLOCK_Y), 0.028, 0.025));
+            // The hoof rests on the ground: axis height equals the radius.
+            let toe = at(0.03) + Vec3::new(0.0, 0.0, 0.03);
+            p.push(capsule(hoof, at(Q_FETLOCK_Y), toe, 0.027, 0.03));
+        }
+    }
+    p
+}
+
 /// The primitives of a 1.8 m figure in the rest pose.
 pub fn primitives() -> Vec<Primitive> {
     let mut p = vec![
@@ -271,14 +341,23 @@ impl Body {
 
     /// [`Body::new`], in a loose skirt when `skirt` is set ([`skirt`]).
     pub fn dressed(height: f32, blend: f32, skirt: bool) -> Body {
-        let s = height / 1.8;
         let mut all = primitives();
         if skirt {
             all.push(self::skirt());
         }
+        Body::scaled(height, blend, all, bones())
+    }
+
+    /// The four-legged animal ([`quadruped_primitives`]) scaled as [`Body::new`] scales the
+    /// figure.
+    pub fn quadruped(height: f32, blend: f32) -> Body {
+        Body::scaled(height, blend, quadruped_primitives(), quadruped_bones())
+    }
+
+    fn scaled(height: f32, blend: f32, all: Vec<Primitive>, mut bones: [Bone; BONE_COUNT]) -> Body {
+        let s = height / 1.8;
         let primitives =
             all.into_iter().map(|p| Primitive { bone: p.bone, shape: p.shape.scaled(s) }).collect();
-        let mut bones = bones();
         for b in &mut bones {
             b.pivot *= s;
         }
@@ -338,6 +417,28 @@ mod tests {
         for (i, bone) in bones.iter().enumerate() {
             assert!(prims.iter().any(|p| p.bone == i), "{}", bone.name);
         }
+    }
+
+    #[test]
+    fn the_quadruped_stands_on_four_thin_legs() {
+        let bones = quadruped_bones();
+        for (i, b) in bones.iter().enumerate() {
+            assert!(b.parent.is_none_or(|p| p < i), "{}", b.name);
+        }
+        let body = Body::quadruped(1.8, 0.03);
+        let (lo, hi) = body.bounds();
+        assert!(lo.y.abs() < 1e-4, "{lo}");
+        assert!((1.4..1.6).contains(&hi.y) && (1.6..1.8).contains(&(hi.z - lo.z)), "{lo} {hi}");
+        // Halfway down each leg the body is under 6 cm across, and there is nothing between
+        // the legs.
+        for (x, z) in [(0.11, 0.40), (-0.11, 0.40), (0.11, -0.40), (-0.11, -0.40)] {
+            let mid = Vec3::new(x, 0.3, z);
+            assert!(body.distance(mid) < -0.02, "{mid}");
+            for d in [Vec3::X, Vec3::Z] {
+                assert!(body.distance(mid + 0.03 * d) > 0.0 && body.distance(mid - 0.03 * d) > 0.0);
+            }
+        }
+        assert!(body.distance(Vec3::new(0.0, 0.3, 0.0)) > 0.1);
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! The built-in procedural actor: a human figure made in code, no files needed.
+//! The built-in procedural actor: a human figure (or, trotting, a four-legged animal) made in
+//! code, no files needed.
 //!
 //! The body is a smooth union of tapered capsules and ellipsoids, one or two per bone
 //! ([`body`]). Its rest-pose surface is extracted once by marching tetrahedra (a closed,
@@ -20,7 +21,9 @@ use tessera_core::{RigidPose, TriMesh};
 use crate::error::check_number;
 use crate::extract::{Grid, extract_surface};
 use crate::{CaptureError, Motion};
-use body::{BONE_COUNT, Body, L_FOOT, L_SHIN, R_FOOT, R_SHIN};
+use body::{
+    BONE_COUNT, Body, L_FOOT, L_FOREARM, L_HAND, L_SHIN, R_FOOT, R_FOREARM, R_HAND, R_SHIN,
+};
 
 /// How the procedural actor is built and how it moves (the `[actor]` table of
 /// [`crate::CaptureSettings`]).
@@ -144,8 +147,11 @@ impl ProceduralActor {
     pub fn new(motion: Motion, settings: &ActorSettings) -> Result<ProceduralActor, CaptureError> {
         settings.validate()?;
         let scale = settings.height / 1.8;
-        // The dancer wears a skirt; the other motions do not.
-        let body = Body::dressed(settings.height, settings.blend_radius, motion == Motion::Dance);
+        // The dancer wears a skirt; the trotter is a four-legged animal.
+        let body = match motion {
+            Motion::Trot => Body::quadruped(settings.height, settings.blend_radius),
+            _ => Body::dressed(settings.height, settings.blend_radius, motion == Motion::Dance),
+        };
         let h = settings.resolution;
         let (lo, hi) = body.bounds();
         let margin = body.blend + 3.0 * h;
@@ -183,8 +189,11 @@ impl ProceduralActor {
         let foot_vertices = (0..rest.positions.len() as u32)
             .filter(|&v| {
                 let b = skin.bones[v as usize][0] as usize;
-                matches!(b, L_FOOT | R_FOOT | L_SHIN | R_SHIN)
-                    && rest.positions[v as usize].y < 0.15 * scale
+                // The figure's hands never come this low at rest; the animal's forelegs do.
+                matches!(
+                    b,
+                    L_FOOT | R_FOOT | L_SHIN | R_SHIN | L_HAND | R_HAND | L_FOREARM | R_FOREARM
+                ) && rest.positions[v as usize].y < 0.15 * scale
             })
             .collect();
         Ok(ProceduralActor {

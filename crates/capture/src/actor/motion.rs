@@ -10,8 +10,8 @@ use std::f32::consts::{PI, TAU};
 use glam::{Quat, Vec3};
 
 use super::body::{
-    BONE_COUNT, CHEST, HEAD, L_FOOT, L_FOREARM, L_SHIN, L_THIGH, L_UPPER_ARM, NECK, PELVIS, R_FOOT,
-    R_FOREARM, R_SHIN, R_THIGH, R_UPPER_ARM, SPINE, arm_direction,
+    BONE_COUNT, CHEST, HEAD, L_FOOT, L_FOREARM, L_HAND, L_SHIN, L_THIGH, L_UPPER_ARM, NECK, PELVIS,
+    R_FOOT, R_FOREARM, R_HAND, R_SHIN, R_THIGH, R_UPPER_ARM, SPINE, arm_direction,
 };
 
 /// A built-in motion of the procedural actor.
@@ -30,11 +30,17 @@ pub enum Motion {
     /// twists and the skirt, which turns with the hips, are surfaces moving along themselves:
     /// the hard case for tracking (the shape barely changes while its points slide).
     Dance,
+    /// A four-legged animal trotting in place ([`super::body::quadruped_primitives`]): its
+    /// legs, about two cells thick at 5000 cells, swing in diagonal pairs and fold as they
+    /// swing forward, the back rolls and pitches, the neck nods. Thin parts in fast motion:
+    /// the hard case for keeping cells together.
+    Trot,
 }
 
 impl Motion {
     /// Every built-in motion.
-    pub const ALL: [Motion; 4] = [Motion::Run, Motion::Jump, Motion::Rest, Motion::Dance];
+    pub const ALL: [Motion; 5] =
+        [Motion::Run, Motion::Jump, Motion::Rest, Motion::Dance, Motion::Trot];
 
     /// The name used in `builtin:NAME` source specifications.
     pub fn name(self) -> &'static str {
@@ -43,10 +49,12 @@ impl Motion {
             Motion::Jump => "jumper",
             Motion::Rest => "rest",
             Motion::Dance => "dancer",
+            Motion::Trot => "trotter",
         }
     }
 
-    /// The motion called `name` (`runner`, `jumper`, `rest`, `dancer`), if there is one.
+    /// The motion called `name` (`runner`, `jumper`, `rest`, `dancer`, `trotter`), if there is
+    /// one.
     pub fn from_name(name: &str) -> Option<Motion> {
         Motion::ALL.into_iter().find(|m| m.name() == name)
     }
@@ -147,6 +155,7 @@ impl Motion {
             Motion::Jump => jump(phase, scale),
             Motion::Rest => LocalPose { rotations: [Quat::IDENTITY; BONE_COUNT], lift: 0.0 },
             Motion::Dance => dance(phase),
+            Motion::Trot => trot(phase),
         }
     }
 }
@@ -265,6 +274,37 @@ fn dance(phase: f32) -> LocalPose {
         r[thigh] = hip(10.0 * bounce + 55.0 * kick) * twist(leg, 25.0 * side * wave);
         r[shin] = knee(20.0 * bounce + 25.0 * kick);
         r[foot] = ankle(-20.0 * kick);
+    }
+    LocalPose { rotations: r, lift: 0.0 }
+}
+
+/// The trot: diagonal pairs of legs (left fore with right hind, then right fore with left
+/// hind) swing 25 degrees each way about their hips and shoulders; each leg folds at the knee
+/// and at the fetlock while it swings forward off the ground (the swing is centred on phase
+/// 0.25 of the leg's own cycle).
+fn trot(phase: f32) -> LocalPose {
+    let mut r = [Quat::IDENTITY; BONE_COUNT];
+    // Twice per cycle (once per diagonal pair) the back dips and rolls toward the legs in
+    // the air.
+    r[PELVIS] = lean(2.0 * (2.0 * TAU * phase).cos())
+        * Quat::from_rotation_z(deg(3.0) * (TAU * phase).sin());
+    r[SPINE] = yaw(4.0 * (TAU * phase).sin());
+    r[CHEST] = Quat::from_rotation_z(-deg(3.0) * (TAU * phase).sin());
+    r[NECK] = lean(6.0 * (2.0 * TAU * phase).cos());
+    r[HEAD] = lean(-4.0 * (2.0 * TAU * phase).cos());
+    for (offset, upper, lower, hoof) in [
+        (0.0, L_UPPER_ARM, L_FOREARM, L_HAND),
+        (0.0, R_THIGH, R_SHIN, R_FOOT),
+        (0.5, R_UPPER_ARM, R_FOREARM, R_HAND),
+        (0.5, L_THIGH, L_SHIN, L_FOOT),
+    ] {
+        let p = phase + offset;
+        // Forward-most at phase 0.5, so the leg swings forward over (0, 0.5), in the air
+        // around 0.25.
+        let swing = bump(p, 0.25, 0.11);
+        r[upper] = hip(25.0 * cosp(p, 0.5));
+        r[lower] = knee(8.0 + 55.0 * swing);
+        r[hoof] = knee(-5.0 - 30.0 * swing);
     }
     LocalPose { rotations: r, lift: 0.0 }
 }

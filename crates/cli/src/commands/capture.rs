@@ -24,7 +24,7 @@ use crate::progress::Progress;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// What to capture: builtin:runner, builtin:jumper, builtin:rest, builtin:dancer (in a
-    /// skirt, twisting), FILE.glb, FILE.glb#clip, FILE.glb#index, or a fixed-topology mesh
+    /// skirt, twisting), builtin:trotter (a four-legged animal on thin legs), FILE.glb, FILE.glb#clip, FILE.glb#index, or a fixed-topology mesh
     /// sequence (seq/mesh_####.obj: one mesh per frame, the same vertices and triangles in
     /// every file, its file numbers the frames).
     #[arg(long, default_value = "builtin:runner")]
