@@ -75,6 +75,9 @@ pub struct TrackingMetrics {
     pub frame_rms: Vec<f64>,
     /// Largest error per frame, metres.
     pub frame_max: Vec<f64>,
+    /// Where the point of each frame's largest error truly is in that frame (metres; the
+    /// origin at the reference frame), to tell which part of the body was lost.
+    pub frame_worst_at: Vec<Vec3>,
     /// Mean error over the first `drift_frames` frames after the first, metres.
     pub early_mean: f64,
     /// Mean error over the last `drift_frames` frames, metres.
@@ -262,23 +265,27 @@ pub fn evaluate(
     let mut frame_mean = vec![0.0; nf];
     let mut frame_rms = vec![0.0; nf];
     let mut frame_max = vec![0.0; nf];
+    let mut frame_worst_at = vec![Vec3::ZERO; nf];
     let mut all = Vec::with_capacity(kept.len() * nf.saturating_sub(1));
     for f in 0..nf {
         let poses = tracks.frame(f).unwrap_or(&[]);
         let mesh = &truth.frames[truth_of[f]];
-        let errs: Vec<f64> = kept
+        let (errs, at): (Vec<f64>, Vec<Vec3>) = kept
             .iter()
             .zip(&attach)
             .map(|(s, &(c, x))| {
                 let tracked = poses[c].transform_point(x);
                 let truth = s.position(&truth.triangles, mesh).unwrap_or(tracked);
-                f64::from(tracked.distance(truth))
+                (f64::from(tracked.distance(truth)), truth)
             })
-            .collect();
+            .unzip();
         let n = errs.len() as f64;
         frame_mean[f] = errs.iter().sum::<f64>() / n;
         frame_rms[f] = (errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
-        frame_max[f] = errs.iter().copied().fold(0.0, f64::max);
+        // The first of the largest, so that ties do not depend on anything but the order.
+        let worst = errs.iter().enumerate().fold(0, |w, (i, &e)| if e > errs[w] { i } else { w });
+        frame_max[f] = errs.get(worst).copied().unwrap_or(0.0);
+        frame_worst_at[f] = at.get(worst).copied().unwrap_or(Vec3::ZERO);
         if f != r {
             all.extend(errs);
         }
@@ -337,6 +344,7 @@ pub fn evaluate(
         frame_mean,
         frame_rms,
         frame_max,
+        frame_worst_at,
         early_mean,
         late_mean,
         drift_ratio,

@@ -499,21 +499,26 @@ fn print_metrics(what: &str, m: &TrackingMetrics, curve: bool) {
     );
     if curve {
         crate::outln!(
-            "  {:>6} {:>10} {:>10} {:>10} {:>12}",
+            "  {:>6} {:>10} {:>10} {:>10} {:>12}   {}",
             "frame",
             "mean mm",
             "rms mm",
             "max mm",
-            "shape fit mm"
+            "shape fit mm",
+            "worst point at (x y z, m)"
         );
         for i in 0..m.frame_numbers.len() {
+            let at = m.frame_worst_at.get(i).copied().unwrap_or_default();
             crate::outln!(
-                "  {:>6} {:>10.2} {:>10.2} {:>10.2} {:>12.2}",
+                "  {:>6} {:>10.2} {:>10.2} {:>10.2} {:>12.2}   {:.3} {:.3} {:.3}",
                 m.frame_numbers[i],
                 m.frame_mean[i] * 1e3,
                 m.frame_rms[i] * 1e3,
                 m.frame_max[i] * 1e3,
-                m.frame_shape_fit.get(i).copied().unwrap_or(0.0) * 1e3
+                m.frame_shape_fit.get(i).copied().unwrap_or(0.0) * 1e3,
+                at.x,
+                at.y,
+                at.z
             );
         }
     }
@@ -538,6 +543,7 @@ fn metrics_json(m: &TrackingMetrics) -> Value {
         "frame_mean": m.frame_mean,
         "frame_rms": m.frame_rms,
         "frame_max": m.frame_max,
+        "frame_worst_at": m.frame_worst_at.iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>(),
         "frame_shape_fit": m.frame_shape_fit,
     })
 }
