@@ -63,6 +63,17 @@ fn capture_track_and_evaluate() {
     assert!(mean > 0.0 && mean < 0.01, "mean error {mean} of the diagonal");
     assert!(rms < 0.015, "RMS error {rms} of the diagonal");
     assert_eq!(v["frame_numbers"].as_array().unwrap().len(), 4);
+    let (p95, p99, max) =
+        (v["p95"].as_f64().unwrap(), v["p99"].as_f64().unwrap(), v["max"].as_f64().unwrap());
+    assert!(p95 <= p99 && p99 <= max, "{p95} {p99} {max}");
+    // Each frame's worst point lies on the actor (within its 2 m of height), its error the
+    // frame's largest.
+    let worst = v["frame_worst_at"].as_array().unwrap();
+    assert_eq!(worst.len(), 4);
+    assert!(worst.iter().all(|p| p[1].as_f64().unwrap().abs() < 2.0), "{worst:?}");
+    let frame_max = v["frame_max"].as_array().unwrap();
+    let largest = frame_max.iter().map(|x| x.as_f64().unwrap()).fold(0.0, f64::max);
+    assert!((largest - max).abs() < 1e-9, "{largest} {max}");
 
     let out = tessera(d, &["eval-track", "run/run.tracks", "--curve"]);
     assert!(text(&out).contains("drift") && text(&out).contains("stretch"), "{}", text(&out));
