@@ -1,8 +1,10 @@
 //! Rays against a triangle mesh: a bounding-volume hierarchy (median splits on the longest
 //! axis, four triangles a leaf) and the first hit along a ray (Möller–Trumbore), for the
-//! cameras of the multi-view studio. The children are visited nearer first along the ray, so
-//! that a hit found early culls the farther subtrees; the hit does not depend on that order
-//! (equal distances go to the lower triangle index).
+//! cameras of the multi-view studio. Both children's boxes are tested at their parent and
+//! only those the ray meets are visited, the one it enters first first, so that a hit found
+//! early culls the farther subtrees; the hit does not depend on that order (equal distances go
+//! to the lower triangle index). Each leaf's triangles are stored beside it (a corner and two
+//! edges, in leaf order), so a leaf is read without going through the mesh's indices.
 
 use glam::Vec3;
 use tessera_core::TriMesh;
@@ -11,15 +13,14 @@ use tessera_core::TriMesh;
 const LEAF: usize = 4;
 
 /// A node: its box, and either two children (`count == 0`: `first` is the left child, the
-/// right one follows it, split along `axis` with the lower centres on the left) or `count`
-/// triangles from `first` in [`RayMesh::order`].
+/// right one follows it, split along the longest axis with the lower centres on the left) or
+/// `count` triangles from `first` in [`RayMesh::order`].
 #[derive(Debug, Clone, Copy)]
 struct Node {
     lo: Vec3,
     hi: Vec3,
     first: u32,
     count: u32,
-    axis: u32,
 }
 
 /// The first surface a ray meets.
@@ -33,22 +34,32 @@ pub struct Hit {
     pub barycentric: [f32; 3],
 }
 
-/// A mesh prepared for ray casting.
-#[derive(Debug, Clone)]
-pub struct RayMesh<'a> {
-    mesh: &'a TriMesh,
-    nodes: Vec<Node>,
-    order: Vec<u32>,
+/// A triangle as the intersection test reads it: a corner and the edges from it to the other
+/// two (computed as the test computed them from the mesh, so the hits are the same).
+#[derive(Debug, Clone, Copy)]
+struct Tri {
+    a: Vec3,
+    e1: Vec3,
+    e2: Vec3,
 }
 
-impl<'a> RayMesh<'a> {
+/// A mesh prepared for ray casting.
+#[derive(Debug, Clone)]
+pub struct RayMesh {
+    nodes: Vec<Node>,
+    order: Vec<u32>,
+    /// The triangles of `order`, in its order.
+    tris: Vec<Tri>,
+}
+
+impl RayMesh {
     /// Builds the hierarchy of `mesh` (valid indices expected: [`TriMesh::validate`]).
-    pub fn new(mesh: &'a TriMesh) -> RayMesh<'a> {
+    pub fn new(mesh: &TriMesh) -> RayMesh {
         let centres: Vec<Vec3> =
             (0..mesh.triangles.len()).map(|t| mesh.corners(t).iter().sum::<Vec3>() / 3.0).collect();
         let mut order: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
         let mut nodes = Vec::with_capacity(2 * mesh.triangles.len() / LEAF + 1);
-        nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0, axis: 0 });
+        nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
         // (node, range start, range end), built depth first.
         let mut todo = vec![(0usize, 0usize, order.len())];
         while let Some((n, start, end)) = todo.pop() {
@@ -76,37 +87,45 @@ impl<'a> RayMesh<'a> {
                 centres[a as usize][axis].total_cmp(&centres[b as usize][axis]).then(a.cmp(&b))
             });
             let left = nodes.len();
-            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0, axis: 0 });
-            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0, axis: 0 });
+            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
+            nodes.push(Node { lo: Vec3::ZERO, hi: Vec3::ZERO, first: 0, count: 0 });
             nodes[n].first = left as u32;
-            nodes[n].axis = axis as u32;
             todo.push((left + 1, mid, end));
             todo.push((left, start, mid));
         }
-        RayMesh { mesh, nodes, order }
+        let tris = order
+            .iter()
+            .map(|&t| {
+                let [a, b, c] = mesh.corners(t as usize);
+                Tri { a, e1: b - a, e2: c - a }
+            })
+            .collect();
+        RayMesh { nodes, order, tris }
     }
 
     /// The first triangle the ray from `origin` along the unit `direction` meets, within
     /// `max_t`.
     pub fn first_hit(&self, origin: Vec3, direction: Vec3, max_t: f32) -> Option<Hit> {
-        if self.order.is_empty() {
-            return None;
-        }
+        let root = self.nodes.first().filter(|_| !self.order.is_empty())?;
         let inv = direction.recip();
         let mut best: Option<Hit> = None;
         let mut limit = max_t;
-        let mut stack = [0u32; 64];
+        // Nodes to visit with the distance at which the ray enters their box.
+        let mut stack = [(0u32, 0.0f32); 64];
+        stack[0] = (0, entry(root.lo, root.hi, origin, inv, limit)?);
         let mut top = 1;
         while top > 0 {
             top -= 1;
-            let node = self.nodes[stack[top] as usize];
-            if !slab(node.lo, node.hi, origin, inv, limit) {
+            let (n, enters) = stack[top];
+            // A hit found since it was pushed may lie before its box.
+            if enters > limit {
                 continue;
             }
+            let node = self.nodes[n as usize];
             if node.count > 0 {
                 let range = node.first as usize..(node.first + node.count) as usize;
-                for &t in &self.order[range] {
-                    if let Some(hit) = self.triangle_hit(t, origin, direction, limit) {
+                for (tri, &t) in self.tris[range.clone()].iter().zip(&self.order[range]) {
+                    if let Some(hit) = hit_of(tri, t, origin, direction, limit) {
                         // A tie goes to the lower index, whatever order the leaves came in.
                         if hit.t < limit || best.is_some_and(|b| t < b.triangle) {
                             limit = hit.t;
@@ -115,56 +134,75 @@ impl<'a> RayMesh<'a> {
                     }
                 }
             } else if top + 2 <= stack.len() {
-                // The nearer child is popped first.
-                let (near, far) = if direction[node.axis as usize] >= 0.0 {
-                    (node.first, node.first + 1)
-                } else {
-                    (node.first + 1, node.first)
+                let (l, r) = (node.first, node.first + 1);
+                let at = |c: u32| {
+                    let child = &self.nodes[c as usize];
+                    entry(child.lo, child.hi, origin, inv, limit).map(|t| (c, t))
                 };
-                stack[top] = far;
-                stack[top + 1] = near;
-                top += 2;
+                match (at(l), at(r)) {
+                    (Some(a), Some(b)) => {
+                        // The nearer is popped first.
+                        let (near, far) = if b.1 < a.1 { (b, a) } else { (a, b) };
+                        stack[top] = far;
+                        stack[top + 1] = near;
+                        top += 2;
+                    }
+                    (Some(only), None) | (None, Some(only)) => {
+                        stack[top] = only;
+                        top += 1;
+                    }
+                    (None, None) => {}
+                }
             }
         }
         best
     }
 
+    /// Where the ray meets triangle `t` alone (the hierarchy's answer checked against it).
+    #[cfg(test)]
     fn triangle_hit(&self, t: u32, origin: Vec3, direction: Vec3, limit: f32) -> Option<Hit> {
-        let [a, b, c] = self.mesh.corners(t as usize);
-        let (e1, e2) = (b - a, c - a);
-        let p = direction.cross(e2);
-        let det = e1.dot(p);
-        if det.abs() < 1e-12 {
-            return None;
-        }
-        let inv = 1.0 / det;
-        let s = origin - a;
-        let u = s.dot(p) * inv;
-        if !(0.0..=1.0).contains(&u) {
-            return None;
-        }
-        let q = s.cross(e1);
-        let v = direction.dot(q) * inv;
-        if v < 0.0 || u + v > 1.0 {
-            return None;
-        }
-        let d = e2.dot(q) * inv;
-        (d > 1e-6 && d <= limit).then_some(Hit {
-            t: d,
-            triangle: t,
-            barycentric: [1.0 - u - v, u, v],
-        })
+        let k = self.order.iter().position(|&o| o == t)?;
+        hit_of(&self.tris[k], t, origin, direction, limit)
     }
 }
 
-/// Whether the ray meets the box before `limit`.
-fn slab(lo: Vec3, hi: Vec3, origin: Vec3, inv: Vec3, limit: f32) -> bool {
+/// Möller–Trumbore: where the ray meets triangle `t` (`tri`), if within `limit`.
+#[inline(always)]
+fn hit_of(tri: &Tri, t: u32, origin: Vec3, direction: Vec3, limit: f32) -> Option<Hit> {
+    let (e1, e2) = (tri.e1, tri.e2);
+    let p = direction.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-12 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = origin - tri.a;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = direction.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let d = e2.dot(q) * inv;
+    (d > 1e-6 && d <= limit).then_some(Hit { t: d, triangle: t, barycentric: [1.0 - u - v, u, v] })
+}
+
+/// Where the ray enters the box, if it meets it before `limit` (0 when it starts inside; a
+/// ray in one of the box's planes, whose distances are not numbers, is taken to meet it).
+#[inline(always)]
+fn entry(lo: Vec3, hi: Vec3, origin: Vec3, inv: Vec3, limit: f32) -> Option<f32> {
     let t0 = (lo - origin) * inv;
     let t1 = (hi - origin) * inv;
     let near = t0.min(t1).max_element().max(0.0);
     let far = t0.max(t1).min_element().min(limit);
-    // NaN (a ray in a box's plane) compares as unordered: the box is then searched.
-    near.partial_cmp(&far) != Some(std::cmp::Ordering::Greater)
+    match near.partial_cmp(&far) {
+        Some(std::cmp::Ordering::Greater) => None,
+        Some(_) => Some(near),
+        None => Some(0.0),
+    }
 }
 
 #[cfg(test)]
